@@ -86,12 +86,7 @@ def median_ms(fn, repeats: int) -> float:
 
 
 def segment(grey):
-    H, W = grey.shape
-    small = cv2.resize(grey, (W // 4, H // 4), interpolation=cv2.INTER_NEAREST)
-    hist = np.cumsum(np.bincount(small.ravel(), minlength=256))
-    bg = float(np.searchsorted(hist, 0.02 * hist[-1]))
-    white = float(np.searchsorted(hist, 0.9995 * hist[-1]))
-    return detect._make_frame(grey, bg, white)
+    return detect._make_frame(grey, *detect._grey_levels(grey))
 
 
 def main() -> None:

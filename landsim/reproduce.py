@@ -497,13 +497,19 @@ def _summary(out: Path, groups: dict[str, tuple[list[dict], tuple[str, ...]]], a
         centre_error_max_px=float(np.nanmax([r["centre_error_max_px"] for r in all_rows])),
         max_abs_error_deg={s: float(np.nanmax([abs(r[f"{a}_{s}_err_deg"]) for r in all_rows for a in ANGLES]))
                            for s in SOLVERS},
+        # |f_measured / f_true - 1| in percent, over all cases
+        focal_error_pct={s: dict(zip(("mean_abs", "max_abs"), _stats(
+            [100.0 * (r[f"f_{s}_px"] / r["f_px_true"] - 1.0) for r in all_rows]))) for s in SOLVERS},
     )
     header = ["experiment", "angle", "cases", "RAC mean |err| (deg)", "RAC max |err| (deg)",
               "refined mean |err| (deg)", "refined max |err| (deg)", "paper mean |err| (deg)", "paper max |err| (deg)"]
     note = (
         f"{len(all_rows)} rendered cases, {summary['n_failed']} without a pose, {n_wrong} markers decoded to a wrong ID, "
         f"fewest markers decoded {summary['markers_min']}, largest corrected-centre error "
-        f"{summary['centre_error_max_px']:.3f} px. Paper figures: its Tables 2-5 and the text of sec. 4.2-4.3 "
+        f"{summary['centre_error_max_px']:.3f} px; focal length error mean / max "
+        + ", ".join(f"{s} {summary['focal_error_pct'][s]['mean_abs']:.3f} / {summary['focal_error_pct'][s]['max_abs']:.3f} %"
+                    for s in SOLVERS)
+        + ". Paper figures: its Tables 2-5 and the text of sec. 4.2-4.3 "
         "(c_grid: means of Figures 9-10, max 'almost 2 deg')."
     )
     files = _write_table(out, "summary", "Reproduction of Zhang et al. 2018, sec. 4: error summary", header, body, note)

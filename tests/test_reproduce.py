@@ -104,6 +104,10 @@ def test_full_grid_recovers_the_attitude(tmp_path):
     assert result["centre_error_max_px"] < 0.1
     # far better than 0.1 deg in fact: the rendered chain's error is ~0.005 deg
     assert result["max_abs_error_deg"]["refined"] < 0.02
+    # the refined solver's focal length on rendered images: measured max 0.08 % (mean 0.03 %)
+    f_rel = [abs(r["f_refined_px"] / r["f_px_true"] - 1.0) for r in rows]
+    assert max(f_rel) < 0.01
+    assert result["focal_error_pct"]["refined"]["max_abs"] == pytest.approx(100.0 * max(f_rel))
     grid = [r for r in rows if r["experiment"] == "c"]
     assert len(grid) == 42
     assert {(r["pitch_deg"], r["roll_deg"]) for r in grid} == {

@@ -344,3 +344,36 @@ def test_bad_arguments(paper):
         FastVision(paper, min_dot_px=0.0)
     with pytest.raises(ValueError):
         FastVision(paper).detect(pose=None, intrinsics=None, rng=np.random.default_rng())
+
+
+def test_polygon_stats_match_opencv(paper, paper_renderer):
+    """The vectorised contour statistics equal cv2.moments / boundingRect
+    contour by contour, on the contours of a rendered frame."""
+    import cv2
+
+    from landsim.vision.detect import _polygon_stats, _to_grey
+
+    _, _, _, image = _bench(paper, paper_renderer, *BENCH_POSES[0])
+    _, binary = cv2.threshold(_to_grey(image), 128, 1, cv2.THRESH_BINARY)
+    contours = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)[0]
+    contours = [c for c in contours if len(c) >= 2] + [np.array([[[5, 5]], [[9, 5]]], np.int32)]  # + a zero-area one
+    assert len(contours) > 40
+    area, cents, rects = _polygon_stats(contours)
+    for c, a, xy, rect in zip(contours, area, cents, rects):
+        m = cv2.moments(c)
+        assert a == pytest.approx(m["m00"], abs=1e-9)
+        want = (m["m10"] / m["m00"], m["m01"] / m["m00"]) if m["m00"] >= 0.5 else c.reshape(-1, 2).mean(axis=0)
+        np.testing.assert_allclose(xy, want, atol=1e-9)
+        assert tuple(rect) == cv2.boundingRect(c)
+
+
+def test_fit_homography_exact_and_degenerate():
+    from landsim.vision.detect import _RING, _START, _apply_h, _fit_homography
+
+    H = np.array([[30.0, 2.0, 400.0], [1.0, 25.0, 300.0], [1e-3, 2e-3, 1.0]])
+    src = np.vstack([[0.0, 0.0], _START, _RING[[0, 2, 5, 9]]])
+    np.testing.assert_allclose(_fit_homography(src, _apply_h(H, src)), H, rtol=1e-9, atol=1e-12)
+    # centre, initial point and bit 0 lie on one ray: with slot 7 (opposite) all are collinear
+    line = np.vstack([[0.0, 0.0], _START, _RING[[0, 7]]])
+    assert _fit_homography(line, _apply_h(H, line)) is None
+    assert _fit_homography(src[:3], _apply_h(H, src[:3])) is None  # fewer than 4 points

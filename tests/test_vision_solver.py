@@ -5,12 +5,17 @@ pixels, lenses 12-35 mm => f_px = f_mm / 0.00375. Target: a 5 x 4 grid of
 marker centres over 0.6 x 0.4 m centred on the world origin.
 
 Poses: camera 0.5-3 m from an aim point near the target centre, optical axis
-15-40 deg from the target normal ("tilt"), any azimuth, any roll about the
-optical axis. ``in_frame=True`` (the default) keeps only poses whose 20 points
-all fall on the 1292 x 964 sensor (rejection sampling): with this board that
-limits the accepted poses to f of about 12-21 mm at about 1.9-3 m. The
-``in_frame=False`` sets cover the nominal 12-35 mm, 0.5-3 m ranges with an
-unbounded image plane.
+50-75 deg from the target normal ("tilt"), any azimuth, any roll about the
+optical axis. That tilt range is the paper's bench: its board lies flat on the
+table and the camera looks forward and down at pitch -15 .. -40 deg, so the
+optical axis is 90 - |pitch| from the board normal (``landsim.reproduce``
+renders the same geometry). ``in_frame=True`` (the default) keeps only poses
+whose 20 points all fall on the 1292 x 964 sensor (rejection sampling): with
+this board that limits the accepted poses to f of about 12-22 mm at about
+1.4-3 m. The ``in_frame=False`` sets cover the nominal 12-35 mm, 0.5-3 m
+ranges with an unbounded image plane. A steeper, weak-perspective set (15-40
+deg from the normal) is tested separately: there the focal length is less
+well determined by the data, not by the solver.
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ def board(nx: int = 5, ny: int = 4, size_x: float = 0.6, size_y: float = 0.4) ->
 
 
 BOARD = board()
+BENCH_TILT_DEG = (50.0, 75.0)  # optical axis from the board normal on the paper's bench
+WEAK_TILT_DEG = (15.0, 40.0)  # nearly face-on: weak perspective
 
 
 def look_at(centre_W: np.ndarray, aim_W: np.ndarray, roll_rad: float) -> tuple[np.ndarray, np.ndarray]:
@@ -58,7 +65,7 @@ def look_at(centre_W: np.ndarray, aim_W: np.ndarray, roll_rad: float) -> tuple[n
     return R_CW, -R_CW @ centre_W
 
 
-def random_pose(rng, *, tilt_deg=(15.0, 40.0), dist_m=(0.5, 3.0), f_mm=(12.0, 35.0), in_frame=True, world=BOARD):
+def random_pose(rng, *, tilt_deg=BENCH_TILT_DEG, dist_m=(0.5, 3.0), f_mm=(12.0, 35.0), in_frame=True, world=BOARD):
     """One random (R_CW, t_CW, f_px, noise-free uv)."""
     for _ in range(100_000):
         f_px = rng.uniform(*f_mm) / PIXEL_MM
@@ -95,8 +102,8 @@ def test_rac_recovers_rotation_and_focal_length(in_frame):
         R_e, t_e, f_e = solve_rac(BOARD, uv + 0.01 * rng.standard_normal(uv.shape), PP)
         rot.append(rot_err_deg(R_e, R))
         f_rel.append(abs(f_e / f - 1.0))
-    assert np.mean(rot) < 0.01  # measured 3.4e-3 (in frame), 1.5e-3 (unbounded)
-    assert np.mean(f_rel) < 0.005  # measured 2.7e-4, 7.4e-5
+    assert np.mean(rot) < 0.01  # measured 1.7e-3 (in frame), 7.6e-4 (unbounded)
+    assert np.mean(f_rel) < 0.005  # measured 1.5e-4, 6.2e-5
 
 
 def test_rac_is_exact_without_noise():
@@ -109,15 +116,6 @@ def test_rac_is_exact_without_noise():
         assert f_e == pytest.approx(f, rel=1e-10)
         np.testing.assert_allclose(R_e @ R_e.T, np.eye(3), atol=1e-12)
         assert np.linalg.det(R_e) == pytest.approx(1.0, abs=1e-12)
-
-
-# Mean |f error| bound per (noise, pose set). The brief asks for 1 %. With the
-# whole board on the sensor at 15-40 deg tilt the perspective is weak (the
-# accepted poses sit at 1.9-3 m with 12-21 mm lenses) and at 0.5 px the
-# Cramer-Rao bound itself is ~1 % (measured 1.0-1.1 % here, matching the
-# covariance's prediction, see test_refined_focal_error_matches_its_covariance),
-# so that one case is held to 1.5 %.
-F_BOUND = {(0.1, True): 0.01, (0.3, True): 0.01, (0.5, True): 0.015}
 
 
 @pytest.mark.parametrize("in_frame", [True, False])
@@ -134,23 +132,31 @@ def test_refined_matches_pnp_with_known_focal_length(sigma_px, in_frame):
         rot_pnp.append(rot_err_deg(R_p, R))
         rot_rac.append(rot_err_deg(solve_rac(BOARD, uv_n, PP)[0], R))
         f_rel.append(abs(f_e / f - 1.0))
-    assert np.mean(rot_ref) < 1.2 * np.mean(rot_pnp)  # measured ratio 1.03-1.08
+    assert np.mean(rot_ref) < 1.2 * np.mean(rot_pnp)  # measured ratio 1.01-1.03
     assert np.mean(rot_ref) < np.mean(rot_rac)  # the refinement improves on the RAC start
-    assert np.mean(f_rel) < F_BOUND.get((sigma_px, in_frame), 0.01)
+    # measured mean |f error| 0.12 / 0.32 / 0.58 % in frame, 0.04 / 0.13 / 0.24 % unbounded (0.1 / 0.3 / 0.5 px)
+    assert np.mean(f_rel) < 0.01
 
 
 def test_refined_focal_error_matches_its_covariance():
-    """At 0.5 px the mean focal error (~0.95 %) is near the 1 % bound; it is the
-    information in the data (Cramer-Rao), not the solver: the predicted mean
-    |error| sqrt(2/pi) sigma_f agrees with the measured one."""
+    """Nearly face-on (15-40 deg from the board normal, whole board on the
+    sensor) the perspective is weak and at 0.5 px the mean focal error is
+    ~1.05 %. That is the information in the data (Cramer-Rao), not the
+    solver: the predicted mean |error| sqrt(2/pi) sigma_f agrees with the
+    measured one, and the rotation still matches solvePnP given the true f."""
     rng = np.random.default_rng(5)
-    err, pred = [], []
+    err, pred, rot_ref, rot_pnp = [], [], [], []
     for _ in range(200):
-        R, t, f, uv = random_pose(rng)
-        _, _, f_e, cov = solve_refined(BOARD, uv + 0.5 * rng.standard_normal(uv.shape), PP, pixel_sigma=0.5)
+        R, t, f, uv = random_pose(rng, tilt_deg=WEAK_TILT_DEG)
+        uv_n = uv + 0.5 * rng.standard_normal(uv.shape)
+        R_e, _, f_e, cov = solve_refined(BOARD, uv_n, PP, pixel_sigma=0.5)
         err.append(abs(f_e - f) / f)
         pred.append(np.sqrt(2.0 / np.pi * cov[6, 6]) / f)
+        rot_ref.append(rot_err_deg(R_e, R))
+        rot_pnp.append(rot_err_deg(solve_pnp_known_f(BOARD, uv_n, f, PP)[0], R))
     assert np.mean(err) == pytest.approx(np.mean(pred), rel=0.2)
+    assert 0.005 < np.mean(err) < 0.015  # measured ~1.0 %: weak perspective really is harder
+    assert np.mean(rot_ref) < 1.2 * np.mean(rot_pnp)
 
 
 def test_refined_at_grazing_angles():
@@ -423,3 +429,29 @@ def test_gate_rejects_an_outlier():
     solve_refined(BOARD, uv_n, PP)  # no sigma given: no gate
     with pytest.raises(ValueError):
         solve_refined(BOARD, uv_n, PP, pixel_sigma=0.3, gate_probability=1.5)
+
+
+def test_refined_from_an_initial_pose():
+    """``initial`` (a nearby solution) reaches the same minimum as the RAC
+    start; a bad ``initial`` is a clear ValueError."""
+    rng = np.random.default_rng(21)
+    for _ in range(20):
+        R, t, f, uv = random_pose(rng)
+        uv_n = uv + 0.3 * rng.standard_normal(uv.shape)
+        R_a, t_a, f_a, cov_a = solve_refined(BOARD, uv_n, PP)
+        start = (rotvec_to_R([2e-3, -1e-3, 1e-3]) @ R_a, t_a + 0.01, f_a * 1.01)
+        R_b, t_b, f_b, cov_b = solve_refined(BOARD, uv_n, PP, initial=start)
+        assert rot_err_deg(R_a, R_b) < 1e-6
+        np.testing.assert_allclose(t_b, t_a, atol=1e-8)
+        assert f_b == pytest.approx(f_a, rel=1e-6)  # LM stops at a 1e-10 relative cost change
+        np.testing.assert_allclose(cov_b, cov_a, rtol=1e-4, atol=1e-14)
+    for bad, match in (
+        ((np.eye(3), np.zeros(3)), "initial must be"),
+        ((np.eye(2), np.zeros(3), 1000.0), "shapes"),
+        ((2.0 * np.eye(3), np.zeros(3), 1000.0), "rotation"),
+        ((np.diag([1.0, 1.0, -1.0]), np.zeros(3), 1000.0), "rotation"),
+        ((np.eye(3), np.zeros(3), -5.0), "positive"),
+        ((np.eye(3), np.array([0.0, np.nan, 1.0]), 1000.0), "finite"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            solve_refined(BOARD, uv_n, PP, initial=bad)

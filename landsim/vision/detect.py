@@ -175,8 +175,11 @@ DEFAULT_CONFIG = DetectorConfig()
 
 
 def _frozen_array(x, shape: tuple[int, ...], what: str) -> np.ndarray:
+    if (isinstance(x, np.ndarray) and x.base is None and not x.flags.writeable and x.dtype == np.float64
+            and x.shape == shape and np.isfinite(x).all()):
+        return x  # a read-only array that owns its data (e.g. another Detection's): share it
     a = np.array(x, dtype=float)
-    if a.shape != shape or not np.all(np.isfinite(a)):
+    if a.shape != shape or not np.isfinite(a).all():
         raise ValueError(f"{what} must be a finite array of shape {shape}, got {a.shape}")
     a.setflags(write=False)
     return a
@@ -263,7 +266,7 @@ class PoseFailure(ValueError):
 _GEOM = markers.DEFAULT_GEOMETRY
 _RING = markers.ring_points(_GEOM)  # (14, 2), marker units
 _START = markers.start_point(_GEOM)  # (2,)
-_SIZE_PROBES = np.vstack([_RING[[0, 3, 7, 10]], _START])  # where dot sizes are checked
+_SIZE_PROBES = tuple(map(tuple, np.vstack([_RING[[0, 3, 7, 10]], _START]).tolist()))  # where dot sizes are checked
 _BIT_WEIGHTS = 1 << np.arange(markers.CODE_BITS)  # word = sum(bit_k << k)
 _COS_7DEG = float(np.cos(np.radians(7.0)))
 _ORIGIN_START = np.vstack([np.zeros(2), _START])  # marker centre and initial point
@@ -278,53 +281,74 @@ def _apply_h(H: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return p[:, :2] / p[:, 2:3]
 
 
+def _adjugate3(H: np.ndarray) -> np.ndarray:
+    """Adjugate of a 3x3 matrix: its inverse times its determinant, which
+    is the same homography as the inverse (scale does not matter) and, in
+    scalar arithmetic, several times cheaper than ``np.linalg.inv``."""
+    (a, b, c), (d, e, f), (g, h, i) = H.tolist()
+    return np.array([
+        [e * i - f * h, c * h - b * i, b * f - c * e],
+        [f * g - d * i, a * i - c * g, c * d - a * f],
+        [d * h - e * g, b * g - a * h, a * e - b * d],
+    ])
+
+
 def _fit_homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
-    """Normalised DLT (Hartley & Zisserman 2003, alg. 4.2): H with dst ~ H src,
-    from N >= 4 point pairs (N, 2); None if the points do not fix a unique
-    homography (e.g. all collinear). The null vector of A is taken as the
-    eigenvector of A^T A with the smallest eigenvalue."""
+    """Least-squares homography H (H[2, 2] = 1) with dst ~ H src from N >= 4
+    point pairs (N, 2); None if the points do not fix a unique homography
+    (e.g. too many of them collinear).
+
+    ``src`` are marker coordinates (|x| < 1, the marker centre among them,
+    so H[2, 2] = 1 is never at the vanishing line); ``dst`` (pixels) are
+    centred and scaled to unit RMS radius sqrt(2) first, as in the
+    normalised DLT (Hartley & Zisserman 2003, alg. 4.2). The linear
+    equations (the DLT's, with h33 = 1) are solved through their 8x8 normal
+    matrix: a Cholesky factor whose pivots span more than 1e6 (a condition
+    number above ~1e12) means a degenerate configuration. This runs once or
+    twice per marker, so it is written for few numpy calls."""
     n = len(src)
     if n < 4:
         return None
-    ms, md = src.mean(axis=0), dst.mean(axis=0)
-    s0, d0 = src - ms, dst - md
-    ks = np.sqrt(2.0 * n / max(float(np.sum(s0 * s0)), 1e-300))
-    kd = np.sqrt(2.0 * n / max(float(np.sum(d0 * d0)), 1e-300))
-    s0, d0 = s0 * ks, d0 * kd
-    A = np.zeros((2 * n, 9))
-    A[0::2, 0:2] = s0
-    A[0::2, 2] = 1.0
-    A[0::2, 6:8] = -d0[:, :1] * s0
-    A[0::2, 8] = -d0[:, 0]
-    A[1::2, 3:5] = s0
-    A[1::2, 5] = 1.0
-    A[1::2, 6:8] = -d0[:, 1:2] * s0
-    A[1::2, 8] = -d0[:, 1]
-    w, V = np.linalg.eigh(A.T @ A)
-    if w[1] < 1e-12 * w[-1]:
+    md = dst.sum(axis=0) / n
+    d0 = dst - md
+    kd = math.sqrt(2.0 * n / max(float(np.einsum("ij,ij->", d0, d0)), 1e-300))
+    d0 *= kd
+    # rows [x, y, 1, 0, 0, 0, -u x, -u y] h = u and [0, 0, 0, x, y, 1, -v x, -v y] h = v
+    A = np.zeros((2 * n, 8))
+    A[0::2, 0:2] = A[1::2, 3:5] = src
+    A[0::2, 2] = A[1::2, 5] = 1.0
+    A[0::2, 6:8] = -d0[:, :1] * src
+    A[1::2, 6:8] = -d0[:, 1:2] * src
+    N = A.T @ A
+    try:
+        pivots = np.diagonal(np.linalg.cholesky(N))
+    except np.linalg.LinAlgError:
         return None
-    Hn = V[:, 0].reshape(3, 3)
-    Ts = np.array([[ks, 0.0, -ks * ms[0]], [0.0, ks, -ks * ms[1]], [0.0, 0.0, 1.0]])
-    Td_inv = np.array([[1.0 / kd, 0.0, md[0]], [0.0, 1.0 / kd, md[1]], [0.0, 0.0, 1.0]])
-    H = Td_inv @ Hn @ Ts
-    if abs(H[2, 2]) < 1e-300:
+    if pivots.min() < 1e-6 * pivots.max():
         return None
-    return H / H[2, 2]
+    h = np.linalg.solve(N, A.T @ d0.reshape(-1))
+    # undo the scaling of dst: H = [[I / kd, md], [0, 1]] Hn
+    g = np.array([h[6], h[7], 1.0])
+    return np.array([h[0:3] / kd + md[0] * g, h[3:6] / kd + md[1] * g, g])
 
 
-def _min_singular_h(H: np.ndarray, pts: np.ndarray) -> float:
+def _min_singular_h(H: np.ndarray, pts) -> float:
     """Smallest singular value of the homography's Jacobian (2x2, closed
-    form) over marker points ``pts`` (N, 2): the local scale [px per marker
-    unit] in the direction of strongest foreshortening."""
-    x = pts @ H[:, :2].T + H[:, 2]  # (N, 3)
-    u = x[:, :2] / x[:, 2:3]
-    # J_k = (H[:2, :2] - u_k H[2, :2]^T) / x_k[2]
-    J = (H[None, :2, :2] - u[:, :, None] * H[None, 2:3, :2]) / x[:, 2, None, None]
-    a, b, c, d = J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1]
-    s1 = a * a + b * b + c * c + d * d
-    det = a * d - b * c
-    s_min2 = 0.5 * (s1 - np.sqrt(np.maximum(s1 * s1 - 4.0 * det * det, 0.0)))
-    return float(np.sqrt(max(float(s_min2.min()), 0.0)))
+    form) over marker points ``pts`` (a few (x, y) pairs): the local scale
+    [px per marker unit] in the direction of strongest foreshortening.
+    Scalar arithmetic: it runs once per marker, on five points."""
+    (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = H.tolist()
+    s_min2 = math.inf
+    for x, y in pts:
+        w = h20 * x + h21 * y + h22
+        u, v = (h00 * x + h01 * y + h02) / w, (h10 * x + h11 * y + h12) / w
+        # J = (H[:2, :2] - (u, v)^T H[2, :2]) / w
+        a, b = (h00 - u * h20) / w, (h01 - u * h21) / w
+        c, d = (h10 - v * h20) / w, (h11 - v * h21) / w
+        s1 = a * a + b * b + c * c + d * d
+        det = a * d - b * c
+        s_min2 = min(s_min2, 0.5 * (s1 - math.sqrt(max(s1 * s1 - 4.0 * det * det, 0.0))))
+    return math.sqrt(max(s_min2, 0.0))
 
 
 @functools.lru_cache(maxsize=4096)
@@ -471,6 +495,50 @@ class _Local:
 _MAX_TRANSITION_DENSITY = 0.05
 
 
+def _grey_levels(grey: np.ndarray) -> tuple[float, float]:
+    """(black, white): the 2nd and 99.95th percentiles of the grey levels,
+    from every 4th pixel in each direction (see :func:`detect_markers`)."""
+    import cv2
+
+    H_img, W_img = grey.shape
+    small = cv2.resize(grey, (max(W_img // 4, 1), max(H_img // 4, 1)), interpolation=cv2.INTER_NEAREST)
+    hist = np.cumsum(cv2.calcHist([small], [0], None, [256], [0, 256]).ravel())
+    return float(np.searchsorted(hist, 0.02 * hist[-1])), float(np.searchsorted(hist, 0.9995 * hist[-1]))
+
+
+def _polygon_stats(contours) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Area (n,), centroid (n, 2) and bounding box (n, 4: x, y, w, h) of
+    each closed polygon (an OpenCV contour, (k, 1, 2) int), in one pass over
+    all of them (a frame has a few hundred; one ``cv2.moments`` call each
+    cost ~1 ms a frame). Area and centroid by Green's theorem, as
+    ``cv2.moments`` computes them for a contour (m00, m10 / m00, m01 / m00);
+    a polygon of (nearly) zero area gets the mean of its vertices."""
+    n = len(contours)
+    if n == 0:
+        return np.zeros(0), np.zeros((0, 2)), np.zeros((0, 4), int)
+    lengths = np.fromiter((len(c) for c in contours), dtype=np.intp, count=n)
+    start = np.zeros(n, dtype=np.intp)
+    np.cumsum(lengths[:-1], out=start[1:])
+    pts = np.concatenate(contours).reshape(-1, 2)
+    nxt = np.arange(1, len(pts) + 1)
+    nxt[start + lengths - 1] = start  # each polygon closes on its first vertex
+    x, y = pts[:, 0].astype(float), pts[:, 1].astype(float)
+    xn, yn = x[nxt], y[nxt]
+    cross = x * yn - xn * y
+    a2 = np.add.reduceat(cross, start)  # twice the signed area
+    mx6 = np.add.reduceat((x + xn) * cross, start)  # 6 m10, signed like a2
+    my6 = np.add.reduceat((y + yn) * cross, start)
+    area = 0.5 * np.abs(a2)
+    solid = area >= 0.5
+    a2_safe = np.where(solid, a2, 1.0)
+    mean = np.column_stack([np.add.reduceat(x, start), np.add.reduceat(y, start)]) / lengths[:, None]
+    cents = np.where(solid[:, None], np.column_stack([mx6, my6]) / (3.0 * a2_safe[:, None]), mean)
+    lo = np.column_stack([np.minimum.reduceat(pts[:, 0], start), np.minimum.reduceat(pts[:, 1], start)])
+    hi = np.column_stack([np.maximum.reduceat(pts[:, 0], start), np.maximum.reduceat(pts[:, 1], start)])
+    rects = np.column_stack([lo, hi - lo + 1])
+    return area, cents, rects
+
+
 def _make_frame(grey: np.ndarray, bg: float, white: float) -> _Frame | None:
     """Segment at the grey level halfway between ``bg`` and ``white``. If
     that level cuts through a large noisy surface (e.g. grass that the gain
@@ -494,13 +562,7 @@ def _make_frame(grey: np.ndarray, bg: float, white: float) -> _Frame | None:
         contours = []
     else:
         contours = [c for c, hrc in zip(found, hierarchy[0]) if hrc[3] < 0 and len(c) >= 2]
-    moms = [cv2.moments(c) for c in contours]
-    area = np.array([m["m00"] for m in moms])
-    cents = np.array(
-        [(m["m10"] / m["m00"], m["m01"] / m["m00"]) if m["m00"] >= 0.5 else tuple(c.reshape(-1, 2).mean(axis=0))
-         for m, c in zip(moms, contours)]
-    ).reshape(-1, 2)
-    rects = np.array([cv2.boundingRect(c) for c in contours]).reshape(-1, 4)
+    area, cents, rects = _polygon_stats(contours)
     return _Frame(grey=grey, binary=binary, bg=bg, level=level, contours=tuple(contours), cents=cents, area=area, rects=rects)
 
 
@@ -519,7 +581,7 @@ def _decode_candidate(frame: _Frame, disc: int, fg: float, cfg: DetectorConfig, 
     if not (bg + 0.25 * (fg - bg) < level < fg - 0.25 * (fg - bg)):
         return "threshold far from this marker's mid-grey"
     cents = frame.cents
-    dx, dy, dw, dh = (int(t) for t in frame.rects[disc])
+    dx, dy, dw, dh = frame.rects[disc].tolist()
     if dx <= 0 or dy <= 0 or dx + dw >= W_img or dy + dh >= H_img:
         return "disc touches the image border"
     # pixel moments of the filled disc (exact area and second moments)
@@ -527,7 +589,8 @@ def _decode_candidate(frame: _Frame, disc: int, fg: float, cfg: DetectorConfig, 
     px0, py0 = max(dx - pad, 0), max(dy - pad, 0)
     px1, py1 = min(dx + dw + pad, W_img), min(dy + dh + pad, H_img)
     mask = np.zeros((py1 - py0, px1 - px0), np.uint8)
-    cv2.drawContours(mask, frame.contours, disc, 1, thickness=cv2.FILLED, offset=(-px0, -py0))
+    # (one contour passed: OpenCV converts the whole list on every call)
+    cv2.drawContours(mask, (frame.contours[disc],), 0, 1, thickness=cv2.FILLED, offset=(-px0, -py0))
     mom = cv2.moments(mask, binaryImage=True)
     area = mom["m00"]
     if area < cfg.min_disc_area_px:
@@ -568,20 +631,22 @@ def _decode_candidate(frame: _Frame, disc: int, fg: float, cfg: DetectorConfig, 
     # sub-pixel centre: grey-level centroid over the disc dilated by 2 px
     # (other marks excluded), above the local board level (median of a ring
     # 3-5 px outside the disc)
+    # (masks are 0/1 uint8, so "a and not b" is a > b)
     patch = grey[py0:py1, px0:px1]
-    marks = frame.binary[py0:py1, px0:px1].astype(bool) & ~mask.astype(bool)
-    grown5 = cv2.dilate(mask, _KERNEL5).astype(bool)
-    window = grown5 & ~marks
-    ring = cv2.dilate(mask, _KERNEL11).astype(bool) & ~grown5 & ~marks
-    if np.count_nonzero(ring) < 8:
+    marks = frame.binary[py0:py1, px0:px1] > mask  # other marks
+    grown5 = cv2.dilate(mask, _KERNEL5)
+    window = grown5 > marks
+    ring = cv2.dilate(mask, _KERNEL11) > (grown5 | marks)
+    board = patch[ring]
+    if board.size < 8:
         return "no board around the disc"
-    bg_local = _kth(patch[ring], 0.5)
-    weights = patch.astype(np.float32) - np.float32(bg_local)
-    weights[~window] = 0.0
+    bg_local = _kth(board, 0.5)
+    weights = np.where(window, patch.astype(np.float32) - np.float32(bg_local), np.float32(0.0))
     gm = cv2.moments(weights)  # grey-level moments (float image)
     if not gm["m00"] > 0:
         return "empty disc"
     uv = np.array([gm["m10"] / gm["m00"] + px0, gm["m01"] / gm["m00"] + py0])
+    uv.setflags(write=False)  # shared by the Detection's uv_px and uv_ellipse_px
 
     local = _Local(
         fg=fg, bg=bg, level=level, disc_area_px=area, disc_c=c_disc, disc_minor_px=4.0 * np.sqrt(ev_min), L=L, pts=pts, r=r, ang=ang, uv=uv,
@@ -639,44 +704,46 @@ def _try_start(grey: np.ndarray, loc: _Local, i_start: int, i_bit0: int, cfg: De
     tol = 0.12
     previous = None
     rows = np.arange(n_pts)
-    for _ in range(4):
-        # points beyond the marker's vanishing line map to +-inf; their distances
-        # come out nan or inf and fail the tolerance test below
-        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            m_all = _apply_h(np.linalg.inv(H), pts)
+    # points beyond the marker's vanishing line map to +-inf; their distances
+    # come out nan or inf and fail the tolerance test below
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        for _ in range(4):
+            m_all = _apply_h(_adjugate3(H), pts)
             # squared distances to the 14 slots: |m|^2 - 2 m.s + |s|^2 (|s| = ring radius)
             d2 = (m_all * m_all).sum(axis=1)[:, None] - 2.0 * (m_all @ _RING.T) + _GEOM.ring_radius**2
-        k_best = np.argmin(d2, axis=1)
-        d_best = np.sqrt(np.maximum(d2[rows, k_best], 0.0))
-        sel = is_other & (d_best < tol)
-        key = np.where(sel, k_best, -1)
-        if previous is not None and np.array_equal(key, previous):
-            break
-        slots = k_best[sel]
-        if np.bincount(slots, minlength=markers.CODE_BITS).max() > 1:
-            return "two marks in one slot"
-        if not (sel[i_bit0] and k_best[i_bit0] == 0):
-            return "bit 0 not where expected"
-        if previous is None and d_best[sel].max() < 0.5 * cfg.max_fit_residual:
-            break  # the initial model already fits (weak perspective): keep it
-        H_new = _fit_homography(np.vstack([_ORIGIN_START, _RING[slots]]), np.vstack([c, pts[i_start], pts[sel]]))
-        if H_new is None:
-            return "degenerate homography"
-        H, previous, tol = H_new, key, 0.08
-    else:
-        return "slot assignment does not settle"
+            k_best = np.argmin(d2, axis=1)
+            d_best = np.sqrt(np.maximum(d2[rows, k_best], 0.0))
+            sel = is_other & (d_best < tol)
+            key = np.where(sel, k_best, -1)
+            if previous is not None and np.array_equal(key, previous):
+                break
+            slots = k_best[sel]
+            if np.bincount(slots, minlength=markers.CODE_BITS).max() > 1:
+                return "two marks in one slot"
+            if not (sel[i_bit0] and k_best[i_bit0] == 0):
+                return "bit 0 not where expected"
+            if previous is None and d_best[sel].max() < 0.5 * cfg.max_fit_residual:
+                break  # the initial model already fits (weak perspective): keep it
+            H_new = _fit_homography(np.vstack([_ORIGIN_START, _RING[slots]]), np.vstack([c, pts[i_start], pts[sel]]))
+            if H_new is None:
+                return "degenerate homography"
+            H, previous, tol = H_new, key, 0.08
+        else:
+            return "slot assignment does not settle"
     if d_best[sel].max() > cfg.max_fit_residual:
         return "dot off its slot"
-    if np.hypot(*(m_all[i_start] - _START)) > cfg.max_fit_residual:
+    if math.hypot(m_all[i_start, 0] - _START[0], m_all[i_start, 1] - _START[1]) > cfg.max_fit_residual:
         return "initial point off its place"
     # no unexplained mark in the ring band or near the initial point
     rad = np.hypot(m_all[:, 0], m_all[:, 1])
     if np.any(is_other & ~sel & (rad > 0.4) & (rad < 1.0)):
         return "unexplained mark in the ring"
     # orientation: marker coordinates seen from above map with det < 0
-    h = H / H[2, 2]
-    J_c = h[:2, :2] - np.outer(h[:2, 2], h[2, :2])  # d(image)/d(marker) at the centre
-    det = J_c[0, 0] * J_c[1, 1] - J_c[0, 1] * J_c[1, 0]
+    # d(image)/d(marker) at the centre: J_c = h[:2, :2] - h[:2, 2] h[2, :2] (h = H / H[2, 2])
+    (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = H.tolist()
+    h02, h12, h20, h21 = h02 / h22, h12 / h22, h20 / h22, h21 / h22
+    det = ((h00 / h22 - h02 * h20) * (h11 / h22 - h12 * h21)
+           - (h01 / h22 - h02 * h21) * (h10 / h22 - h12 * h20))
     if det >= 0.0:
         return "mirrored marker"
     # the disc predicted by H must match the measured disc
@@ -757,10 +824,7 @@ def detect_markers(
     # white = its 99.95th (the top ~600 px of a 1292 x 964 frame: the marks
     # are the brightest thing in the scene and cover more than that whenever
     # enough of them are large enough to decode), both from every 4th pixel.
-    small = cv2.resize(grey, (max(W_img // 4, 1), max(H_img // 4, 1)), interpolation=cv2.INTER_NEAREST)
-    hist = np.cumsum(np.bincount(small.ravel(), minlength=256))
-    bg = float(np.searchsorted(hist, 0.02 * hist[-1]))
-    white = float(np.searchsorted(hist, 0.9995 * hist[-1]))
+    bg, white = _grey_levels(grey)
     if white - bg < config.min_contrast_dn:
         return []
     frame = _make_frame(grey, bg, white)
@@ -783,9 +847,11 @@ def detect_markers(
     if cand.size == 0:
         return []
     # ... with >= 4 smaller marks (ring dots, initial point) within reach
-    dist = np.linalg.norm(centres[cand][:, None, :] - centres[None, :, :], axis=2)
+    dx = centres[cand, 0][:, None] - centres[:, 0]
+    dy = centres[cand, 1][:, None] - centres[:, 1]
+    reach = 1.9 * size[cand][:, None]
     smaller = (area[None, :] < 0.5 * area[cand][:, None]) & (size[None, :] < size[cand][:, None])
-    n_near = np.count_nonzero((dist < 1.9 * size[cand][:, None]) & smaller, axis=1)
+    n_near = np.count_nonzero((dx * dx + dy * dy < reach * reach) & smaller, axis=1)
     cand = cand[n_near >= 4]
     cand = cand[np.argsort(-area[cand])][: config.max_candidates]
     fgs = [_kth(grey[y[k]:y[k] + h[k], x[k]:x[k] + w[k]], 0.9) for k in cand]
@@ -912,8 +978,8 @@ def solve_detections(
     offset = np.zeros_like(measured)
     n_rejected = 0
 
-    def solve(idx, uv, sigma=None):
-        return solve_refined(world[idx], uv[idx], pp, sigma, gate_probability=1e-6 if sigma else None)
+    def solve(idx, uv, sigma=None, start=None):
+        return solve_refined(world[idx], uv[idx], pp, sigma, gate_probability=1e-6 if sigma else None, initial=start)
 
     try:
         while True:
@@ -928,11 +994,12 @@ def solve_detections(
                         break  # the pose would not change: done
                     offset = ellipse - centre
                     uv = measured - offset
-                    R, t, f, cov = solve(keep, uv)
+                    # the points moved by the offsets (< 1 px): start from the last pose
+                    R, t, f, cov = solve(keep, uv, start=(R, t, f))
             # outliers: the worst marker, if clearly off
             proj = _project_plane(world[keep], R, t, f, pp)
             err = np.linalg.norm(proj - uv[keep], axis=1)
-            scale = pixel_sigma if pixel_sigma is not None else 1.4826 * float(np.median(err)) / np.sqrt(2.0)
+            scale = pixel_sigma if pixel_sigma is not None else 1.4826 * _median(err) / math.sqrt(2.0)
             worst = int(np.argmax(err))
             if err[worst] > max(outlier_px, 5.0 * scale) and len(keep) > min_markers:
                 del keep[worst]
@@ -945,7 +1012,7 @@ def solve_detections(
                 )
             break
         if pixel_sigma is not None:  # the same fit, with the given noise level and its gate
-            R, t, f, cov = solve(keep, uv, pixel_sigma)
+            R, t, f, cov = solve(keep, uv, pixel_sigma, start=(R, t, f))
         R_rac, t_rac, f_rac = solve_rac(world[keep], uv[keep], pp)
     except ValueError as exc:
         return _fail(f"solver refused: {exc}", dets, raise_on_failure)
@@ -966,6 +1033,13 @@ def solve_detections(
         reprojection_rms_px=rms,
         n_rejected=n_rejected,
     )
+
+
+def _median(x: np.ndarray) -> float:
+    """Median of a short 1-D array (``np.median`` costs ~30 us of overhead)."""
+    v = sorted(x.tolist())
+    n = len(v)
+    return 0.5 * (v[(n - 1) // 2] + v[n // 2])
 
 
 def _project_plane(world_xy: np.ndarray, R: np.ndarray, t: np.ndarray, f: float, pp: np.ndarray) -> np.ndarray:

@@ -419,6 +419,24 @@ def _tsai_stage2(R, Tx, Ty, Wc, xd, yd, rank_tol):
 # --------------------------------------------------------------------------
 
 
+def _check_initial(initial) -> tuple[np.ndarray, np.ndarray, float]:
+    """(R (3, 3) rotation, t (3,), f > 0) from ``solve_refined``'s ``initial``."""
+    try:
+        R, t, f = initial
+        R = np.asarray(R, dtype=float)
+        t = np.asarray(t, dtype=float)
+        f = float(f)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"initial must be (R_CW (3, 3), t_CW (3,), f_px), got {initial!r}") from exc
+    if R.shape != (3, 3) or t.shape != (3,) or not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+        raise ValueError(f"initial must be (R_CW (3, 3), t_CW (3,), f_px) of finite numbers; got shapes {R.shape}, {t.shape}")
+    if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) <= 0.0:
+        raise ValueError("initial R_CW must be a rotation matrix (orthonormal, det +1)")
+    if not (np.isfinite(f) and f > 0.0):
+        raise ValueError(f"initial f_px must be a positive number, got {f!r}")
+    return R, t, f
+
+
 def _residuals_and_jacobian(W, I, pp, R, t, f, *, jac: bool = True):
     """Reprojection residuals r = project - image_uv, stacked (u0, v0, u1, v1, ...),
     and the analytic Jacobian wrt [d (3, rotation vector, R <- expm([d]x) R), t (3), f]."""
@@ -469,11 +487,12 @@ def solve_refined(
     max_iter: int = 30,
     max_cond: float = 1e12,
     gate_probability: float | None = 1e-6,
+    initial=None,
     **rac_kwargs,
 ):
     """Pose and focal length by nonlinear least squares, with covariance.
 
-    Starts from :func:`solve_rac` and minimises the sum of squared reprojection
+    Starts from :func:`solve_rac` (or from ``initial``) and minimises the sum of squared reprojection
     errors over rotation, translation and focal length jointly by
     Levenberg-Marquardt with an analytic Jacobian (Marquardt's diagonal
     scaling). Rotation is updated on the manifold: ``R <- expm([d]x) R``.
@@ -496,7 +515,12 @@ def solve_refined(
             minimum (a bad RAC start: few points, high noise) and gross
             outliers (a mis-decoded marker). None disables the test. Pass a
             realistic ``pixel_sigma``: an underestimate makes good fits fail.
-        **rac_kwargs: keyword-only tolerances passed to :func:`solve_rac`.
+        initial: keyword-only; ``(R_CW, t_CW, f_px)`` to start from instead
+            of the RAC solution, e.g. the solution for slightly different
+            image points (the ellipse-centre correction re-solves this way).
+            It must be close: LM finds the minimum nearest to its start.
+        **rac_kwargs: keyword-only tolerances passed to :func:`solve_rac`
+            (ignored with ``initial``).
 
     Returns:
         ``(R_CW, t_CW, f_px, cov)``: rotation W -> C (3, 3), translation (3,)
@@ -534,7 +558,10 @@ def solve_refined(
         if gate_probability >= 1.0:
             raise ValueError(f"gate_probability must be in (0, 1), got {gate_probability!r}")
 
-    R, t, f = solve_rac(W, I, pp, **rac_kwargs)
+    if initial is None:
+        R, t, f = solve_rac(W, I, pp, **rac_kwargs)
+    else:
+        R, t, f = _check_initial(initial)
     n = W.shape[0]
 
     # Levenberg-Marquardt on x = [d (3), t (3), f], R <- expm([d]x) R.
