@@ -301,6 +301,28 @@ def test_fast_mode_determinism_and_pose(landing):
     assert m is not None and _rotation_error_deg(m.R_CW, pose.R_CW) < 0.01
 
 
+def test_fast_mode_views_match_marker_view(paper, landing):
+    """FastVision's all-markers-at-once visibility equals marker_view, marker
+    by marker, on bench and approach poses (some markers off the frame)."""
+    from landsim.vision.fast import _approach_frames, _bench_frames
+
+    rng = np.random.default_rng(3)
+    n_decodable = n_out = 0
+    for target, frames in ((paper, _bench_frames(paper, rng, 15)), (landing, _approach_frames(landing, rng, 15))):
+        fv = FastVision(target)
+        for pose, intr in frames:
+            views = fv.views(pose=pose, intrinsics=intr)
+            assert list(views) == list(target.marker_ids)
+            for i, v in views.items():
+                w = marker_view(target, i, pose=pose, intrinsics=intr)
+                assert (v.in_frame, v.decodable) == (w.in_frame, w.decodable)
+                assert v.disc_minor_px == pytest.approx(w.disc_minor_px, rel=1e-12)
+                assert v.dot_minor_px == pytest.approx(w.dot_minor_px, rel=1e-12)
+                n_decodable += v.decodable
+                n_out += not v.in_frame
+    assert n_decodable > 200 and n_out > 10
+
+
 def test_disc_ellipse_centre_formula(landing):
     """The conic centre equals the centroid of the densely projected disc outline."""
     import cv2

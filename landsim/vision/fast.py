@@ -56,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landsim.camera import CameraPose, Intrinsics
+from landsim.camera import CameraPose, Intrinsics, project_points
 from landsim.target import Target
 from landsim.vision.detect import Detection, disc_ellipse_centres_px
 
@@ -127,6 +127,23 @@ def _minor_axis_px(target: Target, pose: CameraPose, intrinsics: Intrinsics, cen
     return 2.0 * np.linalg.svd(J, compute_uv=False)[:, -1]
 
 
+def _minor_axes_px(pose: CameraPose, intrinsics: Intrinsics, centres_W: np.ndarray, axes_m: np.ndarray) -> np.ndarray:
+    """:func:`_minor_axis_px` for many small ellipses of semi-axes ``axes_m``
+    (along x_W, y_W), with the 2x2 singular values in closed form: s_max^2 =
+    (|J|_F^2 + sqrt(|J|_F^4 - 4 det^2)) / 2, s_min = |det J| / s_max."""
+    p_C = pose.to_camera(centres_W)
+    iz = 1.0 / p_C[:, 2]
+    R2 = pose.R_CW[:, :2] * axes_m  # d(p_C)/d(ellipse coordinates), (3, 2)
+    # rows of d(u, v)/d(p_C): fx/z (1, 0, -x/z) and fy/z (0, 1, -y/z)
+    xz, yz = p_C[:, 0] * iz, p_C[:, 1] * iz
+    a = intrinsics.fx_px * iz[:, None] * (R2[0] - xz[:, None] * R2[2])  # (N, 2): first row of J
+    c = intrinsics.fy_px * iz[:, None] * (R2[1] - yz[:, None] * R2[2])  # second row
+    fro2 = (a * a).sum(axis=1) + (c * c).sum(axis=1)
+    det = a[:, 0] * c[:, 1] - a[:, 1] * c[:, 0]
+    s_max = np.sqrt(0.5 * (fro2 + np.sqrt(np.maximum(fro2 * fro2 - 4.0 * det * det, 0.0))))
+    return 2.0 * np.abs(det) / s_max
+
+
 def marker_view(
     target: Target,
     marker_id: int,
@@ -136,9 +153,8 @@ def marker_view(
     min_dot_px: float = 3.0,
     border_px: float = 2.0,
 ) -> MarkerView:
-    """Visibility of one marker (the criterion in the module docstring)."""
-    from landsim.camera import project_points
-
+    """Visibility of one marker (the criterion in the module docstring).
+    :meth:`FastVision.views` computes the same for all markers at once."""
     outline = target.marker_ellipse_W_m(marker_id, radius=1.0, n_points=48)
     uv = project_points(outline, pose=pose, intrinsics=intrinsics)
     in_frame = bool(
@@ -192,15 +208,46 @@ class FastVision:
         self.noise = noise
         self.min_dot_px = float(min_dot_px)
         self.border_px = float(border_px)
+        # The target's geometry in W, all markers at once (order of target.markers),
+        # so that a frame costs a few array operations, not a loop over markers.
+        ids = target.marker_ids
+        g, R = target.geometry, target.marker_radius_m
+        self._ids = ids
+        self._outlines_W = np.stack([target.marker_ellipse_W_m(i, radius=1.0, n_points=48) for i in ids])
+        self._dots_W = np.stack([
+            np.vstack([target.ring_points_W_m(i), target.start_point_W_m(i)[None]]) for i in ids
+        ])
+        self._centres_W = target.marker_centres_W_m
+        self._dot_axes = np.array([target.stretch_x * g.dot_radius * R, g.dot_radius * R])
+        self._disc_axes = np.array([target.stretch_x * g.centre_radius * R, g.centre_radius * R])
+
+    def _view_arrays(self, pose: CameraPose, intrinsics: Intrinsics):
+        """(in_frame, disc_minor_px, dot_minor_px, decodable), each (M,) in
+        the order of ``target.markers``: :func:`marker_view` for every
+        marker at once (same criterion, same numbers to rounding)."""
+        n = len(self._ids)
+        uv = project_points(self._outlines_W.reshape(-1, 3), pose=pose, intrinsics=intrinsics).reshape(n, -1, 2)
+        b = self.border_px
+        with np.errstate(invalid="ignore"):  # NaN (behind the camera) fails every comparison
+            in_frame = (
+                (uv[..., 0] >= b) & (uv[..., 1] >= b)
+                & (uv[..., 0] <= intrinsics.width_px - 1 - b) & (uv[..., 1] <= intrinsics.height_px - 1 - b)
+            ).all(axis=1)
+        dot_minor = np.zeros(n)
+        disc_minor = np.zeros(n)
+        if in_frame.any():
+            k = np.flatnonzero(in_frame)
+            dots = self._dots_W[k]
+            dot_minor[k] = _minor_axes_px(pose, intrinsics, dots.reshape(-1, 3), self._dot_axes).reshape(len(k), -1).min(axis=1)
+            disc_minor[k] = _minor_axes_px(pose, intrinsics, self._centres_W[k], self._disc_axes)
+        return in_frame, disc_minor, dot_minor, in_frame & (dot_minor >= self.min_dot_px)
 
     def views(self, *, pose: CameraPose, intrinsics: Intrinsics) -> dict[int, MarkerView]:
         """:class:`MarkerView` of every marker, by ID."""
+        arrays = self._view_arrays(pose, intrinsics)
         return {
-            m.marker_id: marker_view(
-                self.target, m.marker_id, pose=pose, intrinsics=intrinsics,
-                min_dot_px=self.min_dot_px, border_px=self.border_px,
-            )
-            for m in self.target.markers
+            i: MarkerView(bool(f), float(disc), float(dot), bool(ok))
+            for i, f, disc, dot, ok in zip(self._ids, *arrays)
         }
 
     def detect(self, *, pose: CameraPose, intrinsics: Intrinsics, rng: np.random.Generator) -> list[Detection]:
@@ -212,30 +259,30 @@ class FastVision:
             raise ValueError("FastVision.detect: rng must be a numpy.random.Generator")
         if abs(intrinsics.fx_px - intrinsics.fy_px) > 1e-9 * intrinsics.fx_px:
             raise ValueError("FastVision.detect: square pixels (fx = fy) are assumed")
-        views = self.views(pose=pose, intrinsics=intrinsics)
-        ids = [i for i, v in views.items() if v.decodable]
-        if not ids:
+        _, disc_minor, dot_minor, decodable = self._view_arrays(pose, intrinsics)
+        order = sorted(np.flatnonzero(decodable).tolist(), key=lambda k: self._ids[k])  # by ID
+        if not order:
             return []
+        ids = [self._ids[k] for k in order]
         R_CW = pose.R_CW
         t_CW = -R_CW @ pose.p_W_m
         ellipse, _ = disc_ellipse_centres_px(
             target=self.target, marker_ids=ids, R_CW=R_CW, t_CW=t_CW, f_px=intrinsics.fx_px,
             principal_point=(intrinsics.cx_px, intrinsics.cy_px),
         )
-        minor = np.array([views[i].disc_minor_px for i in ids])
-        noisy = ellipse + rng.standard_normal((len(ids), 2)) * self.noise.sigma_px(minor)[:, None]
+        noisy = ellipse + rng.standard_normal((len(ids), 2)) * self.noise.sigma_px(disc_minor[order])[:, None]
         return [
             Detection(
                 marker_id=i,
                 uv_px=uv,
-                world_W_m=self.target.marker(i).centre_W_m,
+                world_W_m=self._centres_W[k],
                 quality=1.0,
                 uv_ellipse_px=uv,
                 n_bit_errors=0,
-                disc_minor_px=views[i].disc_minor_px,
-                dot_minor_px=views[i].dot_minor_px,
+                disc_minor_px=float(disc_minor[k]),
+                dot_minor_px=float(dot_minor[k]),
             )
-            for i, uv in sorted(zip(ids, noisy), key=lambda p: p[0])
+            for i, k, uv in zip(ids, order, noisy)
         ]
 
 
