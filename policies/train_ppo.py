@@ -42,6 +42,7 @@ def train(args) -> dict:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
 
     from landsim.envs.sb3 import save_policy
 
@@ -60,6 +61,9 @@ def train(args) -> dict:
         device="cpu",
         verbose=0,
     )
+    # A logger without outputs: SB3's default one makes an empty SB3-<date>
+    # folder in the temp directory on every learn() call.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.steps, progress_bar=False)
     wall = time.perf_counter() - t0
