@@ -445,7 +445,7 @@ _KERNEL11 = np.ones((11, 11), np.uint8)
 # ---------------------------------------------------------------- decoding one marker
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # internal, one per candidate: not frozen (cheaper to build)
 class _Read:
     marker_id: int
     uv: np.ndarray
@@ -471,7 +471,7 @@ class _Frame:
     rects: np.ndarray  # (n, 4) x, y, w, h
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(slots=True, eq=False)  # internal, one per candidate: not frozen (cheaper to build)
 class _Local:
     """One candidate marker: grey levels, the disc (area, moments, local
     affine ``L`` up to a reflection, centroids) and the other marks nearby
@@ -917,12 +917,14 @@ def solve_detections(
     1. Refined solve (:func:`landsim.vision.solve_refined`: RAC start, then
        Levenberg-Marquardt over rotation, translation and focal length) from
        the measured ellipse centres ``uv_ellipse_px``.
-    2. If ``correct_centres``, ``correction_iterations`` times: for the
-       current pose, the offset of each disc's image-ellipse centre from the
-       projection of the marker centre (:func:`disc_ellipse_centres_px`) is
-       subtracted from the measured ellipse centre, and the pose solved again
-       (stopping early once the offsets change by < 0.002 px). The offset
-       depends smoothly on the pose: two rounds leave < 1e-3 px.
+    2. If ``correct_centres``, first for the RAC pose of the measured
+       centres (in place of step 1's solve) and then ``correction_iterations``
+       times for the current refined pose: the offset of each disc's
+       image-ellipse centre from the projection of the marker centre
+       (:func:`disc_ellipse_centres_px`) is subtracted from the measured
+       ellipse centre, and the pose solved again (stopping early once the
+       offsets change by < 0.002 px). The offset depends smoothly on the
+       pose: two rounds leave < 1e-3 px.
     3. Outliers: while more than ``min_markers`` remain, the marker with the
        largest reprojection error is dropped if that error exceeds
        ``max(outlier_px, 5 sigma)`` (sigma: ``pixel_sigma`` or the robust
@@ -984,7 +986,20 @@ def solve_detections(
     try:
         while True:
             uv = measured - offset
-            R, t, f, cov = solve(keep, uv)
+            if correct_centres and n_rejected == 0 and not offset.any():
+                # First pass: offsets from the closed-form RAC pose of the raw
+                # ellipse centres. They come within ~1e-3 px of their final
+                # values (~0.05 px at 30 m on the approach, where the rounds
+                # below refine them), which saves a refined solve.
+                R, t, f = solve_rac(world[keep], uv[keep], pp)
+                ellipse, centre = disc_ellipse_centres_px(
+                    target=target, marker_ids=ids, R_CW=R, t_CW=t, f_px=f, principal_point=pp
+                )
+                offset = ellipse - centre
+                uv = measured - offset
+                R, t, f, cov = solve(keep, uv, start=(R, t, f))
+            else:
+                R, t, f, cov = solve(keep, uv)
             if correct_centres:
                 for _ in range(correction_iterations):
                     ellipse, centre = disc_ellipse_centres_px(
