@@ -12,7 +12,8 @@ target on the default approach), then times, per frame, the median over
   ellipse-centre correction, outlier check, RAC);
 * total: ``measure_pose`` (all of the above).
 
-OpenMP / BLAS / OpenCV threads are set to 1. Goal: total <= 10 ms.
+OpenMP / BLAS / OpenCV threads are set to 1 and, after rendering, the process
+is pinned to one CPU. Goal: total <= 10 ms.
 
     python benchmarks/bench_vision.py [--repeats 30]
 """
@@ -95,8 +96,11 @@ def main() -> None:
     args = ap.parse_args()
     print(f"numpy {np.__version__}, opencv {cv2.__version__}, single-threaded; median of {args.repeats} calls [ms]")
     print(f"{'frame':<32} {'markers':>7} {'grey':>6} {'segment':>8} {'decode':>7} {'solve':>6} {'total':>6}")
+    rendered = frames()  # (llvmpipe renders on all cores)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})  # then time on one core
     totals = []
-    for label, target, intr, image in frames():
+    for label, target, intr, image in rendered:
         pp = (intr.cx_px, intr.cy_px)
         dets = detect.detect_markers(image, target)
         grey = detect._to_grey(image)

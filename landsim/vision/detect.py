@@ -549,8 +549,8 @@ def _make_frame(grey: np.ndarray, bg: float, white: float) -> _Frame | None:
     for fraction in (0.5, 0.65, 0.35):
         level = bg + fraction * (white - bg)
         _, binary = cv2.threshold(grey, level, 1, cv2.THRESH_BINARY)
-        rows = binary[::4]
-        if np.count_nonzero(rows[:, 1:] != rows[:, :-1]) <= _MAX_TRANSITION_DENSITY * rows.size:
+        rows = binary[::4]  # 0/1: |a - b| is 1 at a transition
+        if cv2.countNonZero(cv2.absdiff(rows[:, 1:], rows[:, :-1])) <= _MAX_TRANSITION_DENSITY * rows.size:
             break
     else:
         return None
