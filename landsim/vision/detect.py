@@ -38,7 +38,8 @@ Pipeline (one image, OpenCV and NumPy only):
    a first homography marker -> image.
 4. **Homography and bits.** Components are assigned to the nearest of the 14
    ring slots (in marker coordinates, through the inverse homography); the
-   homography (normalised DLT, Hartley & Zisserman alg. 4.2) is refitted
+   homography (linear least squares with h33 = 1 on normalised image
+   points, as in Hartley & Zisserman's normalised DLT, alg. 4.2) is refitted
    from centre, initial point and assigned dots, and assignment and fit are
    repeated until they agree. The bits are read by sampling the image at the
    14 slot centres mapped by the final homography (bilinear), against the

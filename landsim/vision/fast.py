@@ -110,27 +110,12 @@ class MarkerView:
     decodable: bool
 
 
-def _minor_axis_px(target: Target, pose: CameraPose, intrinsics: Intrinsics, centres_W: np.ndarray, radius_m: float) -> np.ndarray:
-    """Minor axes [px] (N,) of the images of small ground ellipses (semi-axes
-    ``stretch_x * radius_m`` along x_W, ``radius_m`` along y_W) centred at
-    ``centres_W`` (N, 3), from the exact local Jacobian of the projection."""
-    p_C = pose.to_camera(centres_W)
-    z = p_C[:, 2]
-    fx, fy = intrinsics.fx_px, intrinsics.fy_px
-    # d(u, v)/d(p_C) = [[fx/z, 0, -fx x/z^2], [0, fy/z, -fy y/z^2]]; d(p_C)/d(x_W, y_W) = R_CW[:, :2]
-    D = np.zeros((len(z), 2, 3))
-    D[:, 0, 0] = fx / z
-    D[:, 0, 2] = -fx * p_C[:, 0] / z**2
-    D[:, 1, 1] = fy / z
-    D[:, 1, 2] = -fy * p_C[:, 1] / z**2
-    J = D @ pose.R_CW[:, :2] @ np.diag([target.stretch_x * radius_m, radius_m])
-    return 2.0 * np.linalg.svd(J, compute_uv=False)[:, -1]
-
-
 def _minor_axes_px(pose: CameraPose, intrinsics: Intrinsics, centres_W: np.ndarray, axes_m: np.ndarray) -> np.ndarray:
-    """:func:`_minor_axis_px` for many small ellipses of semi-axes ``axes_m``
-    (along x_W, y_W), with the 2x2 singular values in closed form: s_max^2 =
-    (|J|_F^2 + sqrt(|J|_F^4 - 4 det^2)) / 2, s_min = |det J| / s_max."""
+    """Minor axes [px] (N,) of the images of small ground ellipses of
+    semi-axes ``axes_m`` (along x_W, y_W) centred at ``centres_W`` (N, 3),
+    from the exact local Jacobian J of the projection; its 2x2 singular
+    values in closed form: s_max^2 = (|J|_F^2 + sqrt(|J|_F^4 - 4 det^2)) / 2,
+    s_min = |det J| / s_max (no cancellation when the view is oblique)."""
     p_C = pose.to_camera(centres_W)
     iz = 1.0 / p_C[:, 2]
     R2 = pose.R_CW[:, :2] * axes_m  # d(p_C)/d(ellipse coordinates), (3, 2)
@@ -168,10 +153,10 @@ def marker_view(
         return MarkerView(False, 0.0, 0.0, False)
     g, R = target.geometry, target.marker_radius_m
     dots = np.vstack([target.ring_points_W_m(marker_id), target.start_point_W_m(marker_id)[None]])
-    dot_minor = float(_minor_axis_px(target, pose, intrinsics, dots, g.dot_radius * R).min())
-    disc_minor = float(
-        _minor_axis_px(target, pose, intrinsics, target.marker(marker_id).centre_W_m[None], g.centre_radius * R)[0]
-    )
+    dot_minor = float(_minor_axes_px(pose, intrinsics, dots, np.array([target.stretch_x, 1.0]) * g.dot_radius * R).min())
+    disc_minor = float(_minor_axes_px(
+        pose, intrinsics, target.marker(marker_id).centre_W_m[None], np.array([target.stretch_x, 1.0]) * g.centre_radius * R
+    )[0])
     return MarkerView(True, disc_minor, dot_minor, dot_minor >= min_dot_px)
 
 
