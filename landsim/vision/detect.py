@@ -715,11 +715,11 @@ def _try_start(grey: np.ndarray, loc: _Local, i_start: int, i_bit0: int, cfg: De
             k_best = np.argmin(d2, axis=1)
             d_best = np.sqrt(np.maximum(d2[rows, k_best], 0.0))
             sel = is_other & (d_best < tol)
-            key = np.where(sel, k_best, -1)
-            if previous is not None and np.array_equal(key, previous):
+            key = np.where(sel, k_best, -1).tolist()  # (lists: cheaper to compare than arrays)
+            if key == previous:
                 break
             slots = k_best[sel]
-            if np.bincount(slots, minlength=markers.CODE_BITS).max() > 1:
+            if len(set(slots.tolist())) < len(slots):
                 return "two marks in one slot"
             if not (sel[i_bit0] and k_best[i_bit0] == 0):
                 return "bit 0 not where expected"
