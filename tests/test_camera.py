@@ -227,3 +227,12 @@ def test_camera_angular_rate():
     w_C = cam.camera_angular_rate_C_radps(gimbal=cfg, state=state, rate_A_radps=np.array([0.0, 0.0, 0.1]))
     # body yaw + pan both turn about body z = image down (y_C)
     np.testing.assert_allclose(w_C, [0.0, 0.6, 0.0], atol=1e-15)
+
+
+@pytest.mark.parametrize("R", [np.diag([1.0, 1.0, -1.0]), 1.001 * np.eye(3), np.full((3, 3), np.nan),
+                               np.array([[1.0, 1e-4, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])])
+def test_camera_pose_rejects_non_rotations(R):
+    with pytest.raises(ValueError, match="rotation matrix|finite"):
+        cam.CameraPose(R_WC=R, p_W_m=np.zeros(3))
+    # within 1e-6 of orthonormal is accepted
+    cam.CameraPose(R_WC=np.array([[1.0, 5e-7, 0.0], [-5e-7, 1.0, 0.0], [0.0, 0.0, 1.0]]), p_W_m=np.zeros(3))
