@@ -271,6 +271,8 @@ _SIZE_PROBES = tuple(map(tuple, np.vstack([_RING[[0, 3, 7, 10]], _START]).tolist
 _BIT_WEIGHTS = 1 << np.arange(markers.CODE_BITS)  # word = sum(bit_k << k)
 _COS_7DEG = float(np.cos(np.radians(7.0)))
 _ORIGIN_START = np.vstack([np.zeros(2), _START])  # marker centre and initial point
+_OPPOSITE_SLOT = markers.CODE_BITS // 2  # the slot opposite bit 0: on the line centre - initial point
+assert abs(_RING[0, 0]) < 1e-12 and abs(_RING[_OPPOSITE_SLOT, 0]) < 1e-12 and abs(_START[0]) < 1e-12
 _CIRCLE16 = np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 16, endpoint=False)),
                              np.sin(np.linspace(0, 2 * np.pi, 16, endpoint=False))])
 _OUTLINE_AND_SLOTS = np.vstack([_CIRCLE16, _RING])  # the marker's outer circle, then the 14 slots
@@ -294,7 +296,7 @@ def _adjugate3(H: np.ndarray) -> np.ndarray:
     ])
 
 
-def _fit_homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
+def _fit_homography(src: np.ndarray, dst: np.ndarray, *, general_position: bool = False) -> np.ndarray | None:
     """Least-squares homography H (H[2, 2] = 1) with dst ~ H src from N >= 4
     point pairs (N, 2); None if the points do not fix a unique homography
     (e.g. too many of them collinear).
@@ -305,7 +307,9 @@ def _fit_homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
     normalised DLT (Hartley & Zisserman 2003, alg. 4.2). The linear
     equations (the DLT's, with h33 = 1) are solved through their 8x8 normal
     matrix: a Cholesky factor whose pivots span more than 1e6 (a condition
-    number above ~1e12) means a degenerate configuration. This runs once or
+    number above ~1e12) means a degenerate configuration. With
+    ``general_position`` the caller vouches that ``src`` holds four points
+    with no three collinear and that test is skipped. This runs once or
     twice per marker, so it is written for few numpy calls."""
     n = len(src)
     if n < 4:
@@ -322,12 +326,13 @@ def _fit_homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
     A[1::2, 6:8] = -d0[:, 1:2] * src
     N = A.T @ A
     try:
-        pivots = np.diagonal(np.linalg.cholesky(N))
+        if not general_position:
+            pivots = np.diagonal(np.linalg.cholesky(N))
+            if pivots.min() < 1e-6 * pivots.max():
+                return None
+        h = np.linalg.solve(N, A.T @ d0.reshape(-1))
     except np.linalg.LinAlgError:
         return None
-    if pivots.min() < 1e-6 * pivots.max():
-        return None
-    h = np.linalg.solve(N, A.T @ d0.reshape(-1))
     # undo the scaling of dst: H = [[I / kd, md], [0, 1]] Hn
     g = np.array([h[6], h[7], 1.0])
     return np.array([h[0:3] / kd + md[0] * g, h[3:6] / kd + md[1] * g, g])
@@ -658,10 +663,10 @@ def _decode_candidate(frame: _Frame, disc: int, fg: float, cfg: DetectorConfig, 
     ratio = r[None, :] / r[:, None]  # [i, j] = r_j / r_i
     cos_dang = (wpts @ wpts.T) / np.outer(r, r)
     ok = (ratio > 0.55) & (ratio < 0.85) & (cos_dang > _COS_7DEG)
-    pairs = np.argwhere(ok)
-    if pairs.size == 0:
+    starts, bit0s = np.nonzero(ok)
+    if starts.size == 0:
         return "no initial point"
-    results = [_try_start(grey, local, int(i), int(j), cfg, valid_ids) for i, j in pairs]
+    results = [_try_start(grey, local, i, j, cfg, valid_ids) for i, j in zip(starts.tolist(), bit0s.tolist())]
     reads = [res for res in results if isinstance(res, _Read)]
     if not reads:
         return results[0]
@@ -711,7 +716,8 @@ def _try_start(grey: np.ndarray, loc: _Local, i_start: int, i_bit0: int, cfg: De
         for _ in range(4):
             m_all = _apply_h(_adjugate3(H), pts)
             # squared distances to the 14 slots: |m|^2 - 2 m.s + |s|^2 (|s| = ring radius)
-            d2 = (m_all * m_all).sum(axis=1)[:, None] - 2.0 * (m_all @ _RING.T) + _GEOM.ring_radius**2
+            rad2 = (m_all * m_all).sum(axis=1)
+            d2 = rad2[:, None] - 2.0 * (m_all @ _RING.T) + _GEOM.ring_radius**2
             k_best = np.argmin(d2, axis=1)
             d_best = np.sqrt(np.maximum(d2[rows, k_best], 0.0))
             sel = is_other & (d_best < tol)
@@ -725,7 +731,12 @@ def _try_start(grey: np.ndarray, loc: _Local, i_start: int, i_bit0: int, cfg: De
                 return "bit 0 not where expected"
             if previous is None and d_best[sel].max() < 0.5 * cfg.max_fit_residual:
                 break  # the initial model already fits (weak perspective): keep it
-            H_new = _fit_homography(np.vstack([_ORIGIN_START, _RING[slots]]), np.vstack([c, pts[i_start], pts[sel]]))
+            # centre, initial point, bit 0 and slot 7 lie on one line; with two
+            # more marks off it the points are in general position
+            if len(slots) - sum(1 for k in slots.tolist() if k == 0 or k == _OPPOSITE_SLOT) < 2:
+                return "degenerate homography"
+            H_new = _fit_homography(np.vstack([_ORIGIN_START, _RING[slots]]), np.vstack([c, pts[i_start], pts[sel]]),
+                                    general_position=True)
             if H_new is None:
                 return "degenerate homography"
             H, previous, tol = H_new, key, 0.08
@@ -735,9 +746,8 @@ def _try_start(grey: np.ndarray, loc: _Local, i_start: int, i_bit0: int, cfg: De
         return "dot off its slot"
     if math.hypot(m_all[i_start, 0] - _START[0], m_all[i_start, 1] - _START[1]) > cfg.max_fit_residual:
         return "initial point off its place"
-    # no unexplained mark in the ring band or near the initial point
-    rad = np.hypot(m_all[:, 0], m_all[:, 1])
-    if np.any(is_other & ~sel & (rad > 0.4) & (rad < 1.0)):
+    # no unexplained mark in the ring band or near the initial point (0.4 < r < 1)
+    if ((is_other > sel) & (rad2 > 0.16) & (rad2 < 1.0)).any():  # (bool a > b: a and not b)
         return "unexplained mark in the ring"
     # orientation: marker coordinates seen from above map with det < 0
     # d(image)/d(marker) at the centre: J_c = h[:2, :2] - h[:2, 2] h[2, :2] (h = H / H[2, 2])
