@@ -7,7 +7,8 @@
 Needs the ``rl`` extra (``pip install '.[rl]'``: Stable-Baselines3 and torch).
 The saved .zip carries the env settings it was trained with (action mode,
 observation source), so ``load_controller`` flies it on the same observation.
-Prints the training figures (steps, wall time, episodes, mean episode reward)
+Shows a progress bar while training (``--no-progress`` to switch it off);
+prints the training figures (steps, wall time, episodes, mean episode reward)
 and a short deterministic evaluation.
 """
 
@@ -36,6 +37,24 @@ def _env_kwargs(args) -> dict:
     }
 
 
+def _progress_callback(bar):
+    """An SB3 callback that advances the tqdm ``bar`` to the model's step
+    count after each rollout, with the mean reward of recent episodes."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Progress(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            bar.update(self.model.num_timesteps - bar.n)
+            rewards = [ep["r"] for ep in self.model.ep_info_buffer]
+            if rewards:
+                bar.set_postfix(mean_episode_reward=f"{np.mean(rewards):.1f}", refresh=False)
+
+    return Progress()
+
+
 def train(args) -> dict:
     """Train and save; returns the figures printed by :func:`main`."""
     import gymnasium as gym
@@ -43,6 +62,7 @@ def train(args) -> dict:
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import Logger
+    from tqdm import tqdm
 
     from landsim.envs.sb3 import save_policy
 
@@ -65,7 +85,8 @@ def train(args) -> dict:
     # folder in the temp directory on every learn() call.
     model.set_logger(Logger(folder=None, output_formats=[]))
     t0 = time.perf_counter()
-    model.learn(total_timesteps=args.steps, progress_bar=False)
+    with tqdm(total=args.steps, desc="training PPO", unit="step", disable=not args.progress, mininterval=1.0) as bar:
+        model.learn(total_timesteps=args.steps, progress_bar=False, callback=_progress_callback(bar))
     wall = time.perf_counter() - t0
     out = save_policy(model, args.out, env_id=APPROACH_FAST_ID, action_mode=args.action_mode, observation=args.observation)
     ep_rewards = [ep["r"] for ep in model.ep_info_buffer]
@@ -112,6 +133,7 @@ def main(argv=None) -> int:
     ap.add_argument("--learning-rate", type=float, default=3e-4)
     ap.add_argument("--eval-episodes", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for this small network)")
+    ap.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar while training")
     args = ap.parse_args(argv)
     for name in ("steps", "n_envs", "n_steps", "threads"):
         if getattr(args, name) < 1:
