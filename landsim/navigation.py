@@ -301,7 +301,7 @@ class Navigator:
             dets = [d for d in dets if d.marker_id not in self._occluded]
         intr = frame.intrinsics
         pm = solve_detections(dets, self.target, (intr.cx_px, intr.cy_px), pixel_sigma=cfg.pixel_sigma_px,
-                              min_markers=cfg.min_markers)
+                              min_markers=cfg.min_markers, closed_form=False)  # the fix uses the refined pose
         #: the markers used for the last frame's pose, (marker_id, corrected uv) pairs, and its time
         self.last_detections = (frame.t_s, [] if pm is None else [(d.marker_id, d.uv_px) for d in pm.detections])
         if pm is None:

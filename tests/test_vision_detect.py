@@ -299,6 +299,12 @@ def test_fast_mode_determinism_and_pose(landing):
         np.testing.assert_array_equal(da.uv_px, db.uv_px)
     m = solve_detections(a, landing, (intr.cx_px, intr.cy_px), pixel_sigma=0.02)
     assert m is not None and _rotation_error_deg(m.R_CW, pose.R_CW) < 0.01
+    assert _rotation_error_deg(m.R_CW_rac, pose.R_CW) < 0.05 and m.f_px_rac > 0
+    # without the closed-form pose (as in the loop): the same refined pose
+    m2 = solve_detections(a, landing, (intr.cx_px, intr.cy_px), pixel_sigma=0.02, closed_form=False)
+    assert m2.R_CW_rac is None and m2.t_CW_rac is None and m2.f_px_rac is None
+    np.testing.assert_array_equal(m2.R_CW, m.R_CW)
+    np.testing.assert_array_equal(m2.cov, m.cov)
 
 
 def test_fast_mode_views_match_marker_view(paper, landing):

@@ -231,7 +231,8 @@ class PoseMeasurement:
     covariance, state ``[d (rad, C frame, R_true = expm([d]x) R_est), t (m),
     f (px)]`` (:func:`landsim.vision.solve_refined`). ``R_CW_rac``,
     ``t_CW_rac``, ``f_px_rac``: the closed-form radial-alignment solution
-    (the paper's method) from the same corrected centres.
+    (the paper's method) from the same corrected centres; None when
+    :func:`solve_detections` was called with ``closed_form=False``.
     ``reprojection_rms_px``: RMS reprojection error per coordinate of the
     refined pose. ``n_rejected``: decoded markers dropped as outliers.
     """
@@ -241,9 +242,9 @@ class PoseMeasurement:
     t_CW: np.ndarray
     f_px: float
     cov: np.ndarray
-    R_CW_rac: np.ndarray
-    t_CW_rac: np.ndarray
-    f_px_rac: float
+    R_CW_rac: np.ndarray | None
+    t_CW_rac: np.ndarray | None
+    f_px_rac: float | None
     reprojection_rms_px: float
     n_rejected: int = 0
 
@@ -922,6 +923,7 @@ def solve_detections(
     outlier_px: float = 1.0,
     min_markers: int = 5,
     raise_on_failure: bool = False,
+    closed_form: bool = True,
 ) -> PoseMeasurement | None:
     """Pose, focal length and covariance from decoded markers.
 
@@ -957,6 +959,9 @@ def solve_detections(
         min_markers: keyword-only, fewest markers to solve from (>= 5).
         raise_on_failure: keyword-only; raise :class:`PoseFailure` instead
             of returning None.
+        closed_form: keyword-only; also the RAC pose of step 4 (False: the
+            ``*_rac`` fields are None, e.g. in the loop, which flies on the
+            refined pose only).
 
     Returns:
         :class:`PoseMeasurement`, or None (fewer than ``min_markers``
@@ -1039,7 +1044,7 @@ def solve_detections(
             break
         if pixel_sigma is not None:  # the same fit, with the given noise level and its gate
             R, t, f, cov = solve(keep, uv, pixel_sigma, start=(R, t, f))
-        R_rac, t_rac, f_rac = solve_rac(world[keep], uv[keep], pp)
+        R_rac, t_rac, f_rac = solve_rac(world[keep], uv[keep], pp) if closed_form else (None, None, None)
     except ValueError as exc:
         return _fail(f"solver refused: {exc}", dets, raise_on_failure)
     proj = _project_plane(world[keep], R, t, f, pp)
@@ -1055,7 +1060,7 @@ def solve_detections(
         cov=cov,
         R_CW_rac=R_rac,
         t_CW_rac=t_rac,
-        f_px_rac=float(f_rac),
+        f_px_rac=None if f_rac is None else float(f_rac),
         reprojection_rms_px=rms,
         n_rejected=n_rejected,
     )
