@@ -1020,6 +1020,14 @@ class NavFilter:
         return self._fuse("height", _time(t_s), (h, float(var_m2)))
 
     # ---------------------------------------------------------------- results
+    def height_variance_m2(self) -> float:
+        """Variance of the height error (error state dp_W z) [m^2] of the
+        working state: at the filter time, or right after a late measurement
+        at that measurement's epoch. Cheap (no re-propagation)."""
+        self._require_init()
+        k = _P.start + 2
+        return float(self.kf.P[k, k])
+
     def estimate(self) -> NavEstimate:
         """The current estimate (at :attr:`t_s`) as typed values, with 1-sigmas."""
         self._require_init()

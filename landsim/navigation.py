@@ -144,6 +144,7 @@ class Navigator:
         self.last_detections: tuple[float, list] = (-1.0, [])
         self.fixes: list[FixRecord] = []
         self.vision_failures = 0
+        self.baro_skipped = 0  #: barometer samples not fused (height already known better than its bias)
         self.events: list[tuple[float, str]] = []
         self._fast = None
         if vision == "fast":
@@ -264,8 +265,20 @@ class Navigator:
             elif hasattr(item, "vel_W_mps"):  # GNSS
                 self.filter.update_position(item.t_s, item.pos_W_m, item.pos_cov_W_m2)
                 self.filter.update_velocity(item.t_s, item.vel_W_mps, item.vel_cov_W_m2ps2)
-            else:  # baro: the bias is not a state, so its variance is added to the noise
-                self.filter.update_height(item.t_s, item.height_m, item.noise_var_m2 + self.config.baro.bias_turn_on_sigma_m**2)
+            else:
+                # Barometer. Its bias is not a filter state, so the bias variance is
+                # added to the noise -- but fusing every sample would then average a
+                # constant bias away as if it were white noise (20 Hz for 18 s took
+                # the height sigma to 7 cm while the error stayed at the 0.3-0.8 m
+                # bias, and the first vision fixes were gated). So the barometer is
+                # only fused while the height variance exceeds the bias variance: it
+                # holds the height to its bias level, no tighter (before the target
+                # is in view, and in a long camera outage).
+                var_bias = self.config.baro.bias_turn_on_sigma_m**2
+                if self.filter.height_variance_m2() > var_bias:
+                    self.filter.update_height(item.t_s, item.height_m, item.noise_var_m2 + var_bias)
+                else:
+                    self.baro_skipped += 1
 
     def nav_state(self, truth):
         """The controller's view: the filter's estimate at ``truth.t_s``."""

@@ -48,6 +48,27 @@ def test_lands_on_the_estimate_in_fast_mode(name, seed):
     assert 0.5 * lo < c["nees_attitude_mean"] < 2.0 * hi  # near 3 (3 dof); the interval assumes independent samples
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+def test_first_vision_fixes_are_not_gated(seed):
+    """Before the target is in view the height comes from GNSS and the
+    barometer, whose bias is not a filter state: the filter must not claim
+    to know the height better than that bias, or the first vision fixes
+    look like outliers (as they did for these seeds, NIS 34 and 131)."""
+    sim = Simulation(load_scenario("nominal"), seed=seed, camera="frames", navigation="estimate")
+    sim.run(load_controller("baseline"))
+    nav = sim.navigator
+    poses = [u for u in nav.filter.updates if u.kind == "pose"]
+    assert len(poses) > 150
+    assert all(u.accepted and u.reason == "" for u in poses[:10])
+    assert poses[0].nis < 15.0  # 6 dof: measured 7.9 and 9.2
+    # the height variance the first fix met is of the order of the barometer
+    # bias variance (0.25 m^2; measured 0.13, GNSS height pulls it lower),
+    # not the 0.005 m^2 of fusing every barometer sample
+    bias_var = nav.config.baro.bias_turn_on_sigma_m ** 2
+    assert poses[0].innovation_cov[5, 5] >= 0.25 * bias_var
+    assert nav.baro_skipped > 100  # ... and once vision holds the height, the barometer is not fused
+
+
 def _with_faults(tmp_path, text):
     base = load_scenario("nominal")
     p = tmp_path / "faulty.toml"
