@@ -209,6 +209,19 @@ def _radii_m(lat_rad: float) -> tuple[float, float]:
     return _A_WGS84_M * (1.0 - _E2_WGS84) / w**3, _A_WGS84_M / w
 
 
+#: the earth's rotation rate (WGS84; JSBSim's FGInertial uses the same value), rad/s
+EARTH_RATE_RADPS = 7.292115e-5
+
+
+def earth_rate_W_radps(lat_rad: float, runway_heading_rad: float) -> np.ndarray:
+    """The earth's rotation vector (3,) in W (x along the runway's true heading,
+    y right, z down) at latitude ``lat_rad``: Omega (cos lat, 0, -sin lat) in
+    north-east-down, turned by the runway heading."""
+    n, d = EARTH_RATE_RADPS * math.cos(lat_rad), -EARTH_RATE_RADPS * math.sin(lat_rad)
+    c, s = math.cos(runway_heading_rad), math.sin(runway_heading_rad)
+    return np.array([n * c, -n * s, d])
+
+
 def normal_gravity_mps2(lat_rad: float, height_m: float) -> float:
     """WGS84 normal gravity (Somigliana, with the earth's rotation) at a latitude
     and height above the ellipsoid, with the free-air gradient 3.086e-6 /s^2.
@@ -344,6 +357,7 @@ class Dynamics:
         self._c, self._s = math.cos(self.runway_heading_rad), math.sin(self.runway_heading_rad)
         #: gravity at the runway (m/s^2), for estimators that treat W as inertial
         self.gravity_mps2 = normal_gravity_mps2(ORIGIN_LAT_RAD, self.field_elevation_m)
+        self.earth_rate_W_radps = earth_rate_W_radps(ORIGIN_LAT_RAD, self.runway_heading_rad)
         jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner on stdout
         self._fdm = jsbsim.FGFDMExec(str(root), None)
         self._fdm.set_debug_level(0)

@@ -26,8 +26,14 @@ Conventions (DESIGN.md):
   local error): ``R_WA_true = R_WA_nom @ expm([dtheta_A]x)``; the rest is
   additive (``v_true = v_nom + dv`` ...). Every covariance the filter returns
   (``cov``, the 1-sigmas) is of this error state.
-* Gravity ``g_W = (0, 0, +9.80665)`` m/s^2 (W is treated as inertial; the
-  earth's rotation, 7.3e-5 rad/s, is below the gyro noise over an approach).
+* Gravity ``g_W = (0, 0, g)`` m/s^2 (``config.gravity_mps2``, default
+  9.80665). W is fixed to the earth, which turns at 7.3e-5 rad/s: with
+  ``config.earth_rate_W_radps`` set, the velocity equation has the Coriolis
+  term ``-2 omega_ie x v`` (0.002 m/s^2 at 15 m/s; left out, it ends up in the
+  accelerometer-bias estimate). The gyro is taken to sense the rate relative
+  to the earth, as landsim's IMU does (JSBSim's p, q, r), so attitude needs
+  no earth-rate term; the transport rate (v / R_earth, 2e-6 rad/s) is
+  neglected.
 * Measurements carry the time they were taken; a measurement older than the
   filter's time is fused at the IMU epoch nearest to it (see "Delayed
   measurements").
@@ -127,6 +133,12 @@ _FRAMES = ("A", "W")
 # --------------------------------------------------------------------------
 # small rotation helpers (quaternions (w, x, y, z))
 # --------------------------------------------------------------------------
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for two (3,) vectors (scalar arithmetic: runs every IMU step)."""
+    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _skew(v) -> np.ndarray:
     """[v]x, (3, 3): ``[v]x @ u = v x u``."""
     x, y, z = v
@@ -299,6 +311,13 @@ class FilterConfig:
     #: magnitude of gravity (m/s^2, down in W); landsim.navigation sets it to the
     #: normal gravity of JSBSim's earth at the runway (9.780 at the equator)
     gravity_mps2: float = 9.80665
+    #: the earth's rotation vector in W (rad/s). W turns with the earth, so the
+    #: velocity equation has the Coriolis term -2 omega x v (0.002 m/s^2 at
+    #: 15 m/s, otherwise absorbed into the accelerometer bias estimate). The
+    #: gyro needs no correction: landsim's IMU senses the body rate relative
+    #: to the earth (JSBSim's p, q, r). landsim.navigation sets it from the
+    #: runway's latitude and heading; zero = W treated as inertial.
+    earth_rate_W_radps: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         for f in (
@@ -535,6 +554,11 @@ class NavFilter:
             raise ValueError(f"config must be a FilterConfig, got {type(config).__name__}")
         self.config = config
         self._g_W = np.array([0.0, 0.0, float(config.gravity_mps2)])
+        w_ie = np.asarray(config.earth_rate_W_radps, dtype=float).reshape(3)
+        if not np.all(np.isfinite(w_ie)):
+            raise ValueError(f"earth_rate_W_radps must be 3 finite numbers, got {config.earth_rate_W_radps!r}")
+        self._w_ie_W = w_ie
+        self._coriolis = bool(np.any(w_ie != 0.0))
         self.kf = KalmanFilter(dim_x=15, dim_z=3)
         # Nominal state, one array with views: q_WA (w,x,y,z), v_W, p_W, b_g, b_a.
         self._x = np.zeros(16)
@@ -751,9 +775,10 @@ class NavFilter:
     def _set_dt(self, dt: float) -> None:
         """Rebuild the dt-dependent constant parts of F and Q."""
         c = self.config
-        # F: d(dtheta)/d(db_g) = -I dt ; d(dp)/d(dv) = I dt
+        # F: d(dtheta)/d(db_g) = -I dt ; d(dp)/d(dv) = I dt ; d(dv)/d(dv) = I - 2 [omega_ie]x dt (Coriolis)
         self._F[_TH, _BG] = -dt * self._I3
         self._F[_P, _V] = dt * self._I3
+        self._F[_V, _V] = self._I3 - 2.0 * dt * _skew(self._w_ie_W)
         Q = self._Q
         # Q = diag(N_g^2 dt I, N_a^2 dt I, 0, K_g^2 dt I, K_a^2 dt I)
         Q[_TH, _TH] = c.gyro_noise_density_radps_per_sqrt_hz**2 * dt * self._I3
@@ -784,8 +809,10 @@ class NavFilter:
         self._q[:] = q
         R1 = _R_of(q)
         self._R = R1
-        # a_W = (R0 f0 + R1 f1) / 2 + g
+        # a_W = (R0 f0 + R1 f1) / 2 + g  [- 2 omega_ie x v: Coriolis, W turns with the earth]
         a_W = 0.5 * (R0 @ f0 + R1 @ f1) + self._g_W
+        if self._coriolis:
+            a_W = a_W - 2.0 * _cross(self._w_ie_W, self._v)
         # p <- p + v dt + a_W dt^2 / 2 ;  v <- v + a_W dt
         self._p += self._v * dt + (0.5 * dt * dt) * a_W
         self._v += a_W * dt

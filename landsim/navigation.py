@@ -102,12 +102,15 @@ class Navigator:
         target: the target seen by the camera.
         gimbal: the gimbal configuration (R_CA from encoder angles, mount).
         vision: "render" (detector on the rendered image) or "fast".
-        gravity_mps2: gravity at the runway (the filter treats W as inertial).
+        gravity_mps2: gravity at the runway.
+        earth_rate_W_radps: keyword-only, the earth's rotation in W (3,)
+            [rad/s], for the filter's Coriolis term; None = W taken as inertial.
         config: sensor and filter settings.
     """
 
     def __init__(
-        self, *, scenario, seed: int, target, gimbal, vision: str, gravity_mps2: float, config: NavigationConfig | None = None
+        self, *, scenario, seed: int, target, gimbal, vision: str, gravity_mps2: float, config: NavigationConfig | None = None,
+        earth_rate_W_radps=None,
     ):
         from landsim.sim import make_rng  # (sim imports this module lazily)
 
@@ -137,6 +140,8 @@ class Navigator:
         self._rng_init = make_rng(seed, "nav_init")
         fc = FilterConfig.from_imu(cfg.imu, imu_rate_hz=sens.imu_hz, max_delay_s=max(0.5, 2 * sens.camera_latency_s + 0.2))
         fc = dataclasses.replace(fc, imu_interval_means=True, gravity_mps2=gravity_mps2)  # see on_inertial
+        if earth_rate_W_radps is not None:
+            fc = dataclasses.replace(fc, earth_rate_W_radps=tuple(float(w) for w in earth_rate_W_radps))
         self.filter = NavFilter(fc)
         self.dead_reckoning = NavFilter(fc)
         self._dr_started = False

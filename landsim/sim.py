@@ -328,6 +328,7 @@ class Simulation:
             self.navigator = Navigator(
                 scenario=sc, seed=self.seed, target=self.camera.target, gimbal=self.camera.config.gimbal,
                 vision="render" if self.camera.renders else "fast", gravity_mps2=self.dynamics.gravity_mps2,
+                earth_rate_W_radps=self.dynamics.earth_rate_W_radps,
             )
             self.navigator.reset(truth)
             self._truth_history = {self._n: truth}

@@ -552,3 +552,30 @@ def test_several_late_measurements_one_step():
     np.testing.assert_allclose(a.quat_WA, b.quat_WA, atol=1e-12)
     np.testing.assert_allclose(a.vel_W_mps, b.vel_W_mps, atol=1e-10)
     np.testing.assert_allclose(a.cov, b.cov, atol=1e-12)
+
+
+def test_coriolis_term_of_the_earth_fixed_frame():
+    """With the earth's rotation in W, level unaccelerated flight at 15 m/s
+    east (specific force = -g, no rotation) bends the velocity by the
+    Coriolis acceleration -2 omega x v, which the filter integrates; without
+    it the velocity stays put."""
+    from landsim.dynamics import EARTH_RATE_RADPS, earth_rate_W_radps
+    from landsim.sensors import ImuSample
+
+    w_ie = earth_rate_W_radps(0.0, math.radians(90.0))  # equator, runway (W x) pointing east
+    np.testing.assert_allclose(w_ie, [0.0, -EARTH_RATE_RADPS, 0.0], atol=1e-20)  # north is W -y
+    v0 = np.array([15.0, 0.0, 0.0])
+    out = {}
+    for name, rate in (("earth", tuple(w_ie)), ("inertial", (0.0, 0.0, 0.0))):
+        cfg = dataclasses.replace(FilterConfig(), gravity_mps2=9.78, earth_rate_W_radps=rate, imu_interval_means=True)
+        f = NavFilter(cfg)
+        f.initialize(t_s=0.0, R_WA=np.eye(3), vel_W_mps=v0, pos_W_m=np.zeros(3), cov=np.eye(15) * 1e-6)
+        for k in range(121):
+            f.predict(ImuSample(t_s=k / 120.0, gyro_A_radps=np.zeros(3), accel_A_mps2=np.array([0.0, 0.0, -9.78])))
+        out[name] = f.estimate().vel_W_mps - v0
+    expected = -2.0 * np.cross(w_ie, v0) * 1.0  # after 1 s: (0, 0, -0.00219) m/s, i.e. upwards
+    np.testing.assert_allclose(out["earth"], expected, atol=1e-6)  # (+ 2nd order: v turns, 1.6e-7 m/s)
+    assert abs(expected[2]) > 2e-3
+    np.testing.assert_allclose(out["inertial"], 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="earth_rate_W_radps"):
+        NavFilter(dataclasses.replace(FilterConfig(), earth_rate_W_radps=(0.0, float("nan"), 0.0)))
