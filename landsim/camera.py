@@ -25,18 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from landsim.frames import rot_y, rot_z
+from landsim.frames import is_rotation, rot_y, rot_z
 
-_EYE3 = np.eye(3)
-_ROTATION_TOL = 1e-6 + 1e-5 * _EYE3  # np.allclose(R R^T, I, atol=1e-6), element by element
-
-
-def _is_rotation(R: np.ndarray) -> bool:
-    """R (3, 3) orthonormal to 1e-6 with det >= 0 (cheap: runs for every camera pose)."""
-    if not (np.abs(R @ R.T - _EYE3) <= _ROTATION_TOL).all():
-        return False
-    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) >= 0.0
 
 __all__ = [
     "SensorConfig",
@@ -208,7 +198,7 @@ class CameraPose:
 
     def __post_init__(self) -> None:
         R = _readonly(self.R_WC, (3, 3), "CameraPose.R_WC")
-        if not _is_rotation(R):
+        if not is_rotation(R):
             raise ValueError("CameraPose.R_WC must be a rotation matrix")
         object.__setattr__(self, "R_WC", R)
         object.__setattr__(self, "p_W_m", _readonly(self.p_W_m, (3,), "CameraPose.p_W_m"))
@@ -371,7 +361,7 @@ class GimbalConfig:
             tuple(float(x) for x in _readonly(self.mount_position_A_m, (3,), "GimbalConfig.mount_position_A_m")),
         )
         R = _readonly(self.R_AM, (3, 3), "GimbalConfig.R_AM")
-        if not _is_rotation(R):
+        if not is_rotation(R):
             raise ValueError("GimbalConfig.R_AM must be a rotation matrix")
         object.__setattr__(self, "R_AM", R)
         if not -np.pi <= self.pan_min_rad < self.pan_max_rad <= np.pi:

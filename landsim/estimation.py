@@ -95,7 +95,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy.special import chdtri
 
-from landsim.frames import R_to_euler, R_to_quat, quat_to_R
+from landsim.frames import R_to_euler, R_to_quat, cross3, quat_to_R
 from landsim.sensors import ICM_20602, ImuSample, ImuSpec
 
 __all__ = [
@@ -133,12 +133,6 @@ _FRAMES = ("A", "W")
 # --------------------------------------------------------------------------
 # small rotation helpers (quaternions (w, x, y, z))
 # --------------------------------------------------------------------------
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for two (3,) vectors (scalar arithmetic: runs every IMU step)."""
-    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
 def _skew(v) -> np.ndarray:
     """[v]x, (3, 3): ``[v]x @ u = v x u``."""
     x, y, z = v
@@ -812,7 +806,7 @@ class NavFilter:
         # a_W = (R0 f0 + R1 f1) / 2 + g  [- 2 omega_ie x v: Coriolis, W turns with the earth]
         a_W = 0.5 * (R0 @ f0 + R1 @ f1) + self._g_W
         if self._coriolis:
-            a_W = a_W - 2.0 * _cross(self._w_ie_W, self._v)
+            a_W = a_W - 2.0 * cross3(self._w_ie_W, self._v)
         # p <- p + v dt + a_W dt^2 / 2 ;  v <- v + a_W dt
         self._p += self._v * dt + (0.5 * dt * dt) * a_W
         self._v += a_W * dt

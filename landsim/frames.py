@@ -26,6 +26,8 @@ __all__ = [
     "R_to_quat",
     "quat_multiply",
     "wrap_pi",
+    "is_rotation",
+    "cross3",
     "R_CV_GL",
 ]
 
@@ -135,3 +137,22 @@ def wrap_pi(angle_rad):
 #: (x right, y up, z backward): ``p_GL = R_CV_GL @ p_CV`` and, since it is its
 #: own inverse, ``p_CV = R_CV_GL @ p_GL``. The renderer is the only user.
 R_CV_GL = np.diag([1.0, -1.0, -1.0])
+
+
+_EYE3 = np.eye(3)
+_ROTATION_TOL = 1e-6 + 1e-5 * _EYE3  # as np.allclose(R R^T, I, atol=1e-6), element by element
+
+
+def is_rotation(R: np.ndarray) -> bool:
+    """True if the (3, 3) array ``R`` is a rotation: orthonormal to 1e-6 and
+    det R > 0. Cheap (scalar determinant): it runs for every camera pose."""
+    if not (np.abs(R @ R.T - _EYE3) <= _ROTATION_TOL).all():
+        return False
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.0
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for two (3,) vectors, in scalar arithmetic (cheaper than np.cross)."""
+    (a0, a1, a2), (b0, b1, b2) = np.asarray(a).tolist(), np.asarray(b).tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])

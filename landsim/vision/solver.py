@@ -32,7 +32,7 @@ import functools
 
 import numpy as np
 
-from landsim.frames import R_to_quat  # (w, x, y, z), w >= 0
+from landsim.frames import R_to_quat, cross3, is_rotation  # R_to_quat: (w, x, y, z), w >= 0
 
 __all__ = [
     "solve_rac",
@@ -353,7 +353,7 @@ def solve_rac(
     c = np.sqrt(max(1.0 - sig2**2, 0.0)) * U2[:, 1]
     r_1 = np.array([C[0, 0], C[0, 1], c[0]])
     r_2 = np.array([C[1, 0], C[1, 1], c[1]])
-    R = _nearest_rotation(np.vstack([r_1, r_2, _cross3(r_1, r_2)]))  # SVD: det = +1 to rounding
+    R = _nearest_rotation(np.vstack([r_1, r_2, cross3(r_1, r_2)]))  # SVD: det = +1 to rounding
 
     # ---- Stage 2: f and T_z (Tsai 1987, stage 2, without distortion) ----
     f, Tz = _tsai_stage2(R, Tx, Ty, Wc, xd, yd, rank_tol)
@@ -372,10 +372,6 @@ def solve_rac(
     # Back from the centred world frame: p_C = R (p_W - X0) + t_c.
     t = t_c - R[:, :2] @ X0
     return R, t, float(f)
-
-
-def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _nearest_rotation(R: np.ndarray) -> np.ndarray:
@@ -430,7 +426,7 @@ def _check_initial(initial) -> tuple[np.ndarray, np.ndarray, float]:
         raise ValueError(f"initial must be (R_CW (3, 3), t_CW (3,), f_px), got {initial!r}") from exc
     if R.shape != (3, 3) or t.shape != (3,) or not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
         raise ValueError(f"initial must be (R_CW (3, 3), t_CW (3,), f_px) of finite numbers; got shapes {R.shape}, {t.shape}")
-    if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) <= 0.0:
+    if not is_rotation(R):
         raise ValueError("initial R_CW must be a rotation matrix (orthonormal, det +1)")
     if not (np.isfinite(f) and f > 0.0):
         raise ValueError(f"initial f_px must be a positive number, got {f!r}")
