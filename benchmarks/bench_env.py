@@ -28,7 +28,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import landsim  # noqa: F401  (registers the IDs)
+import landsim.envs  # noqa: F401  (registers the IDs)
 from bench_loop import bare_jsbsim  # the same bare-JSBSim measurement everywhere
 from landsim.controllers import load_controller
 from landsim.envs import APPROACH_FAST_ID, APPROACH_ID

@@ -1,4 +1,4 @@
-"""Wall time of the navigation filter (landsim.estimation.NavFilter) alone.
+"""Wall time of the navigation filter (landsim.nav.filter.NavFilter) alone.
 
 Reports the time per ``predict`` at 120 Hz, per vision attitude update (on
 time, and 0.1 s late, which includes re-propagating 12 IMU epochs), per GNSS
@@ -29,9 +29,11 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from landsim.estimation import FilterConfig, NavFilter, initial_covariance  # noqa: E402
+from landsim.nav.filter import FilterConfig, NavFilter, initial_covariance  # noqa: E402
 from landsim.frames import euler_to_R  # noqa: E402
-from landsim.sensors import ICM_20602, MS5611, UBLOX_NEO_M9N, Baro, Gnss, Imu  # noqa: E402
+from landsim.sensing.imu import ICM_20602, Imu  # noqa: E402
+from landsim.sensing.baro import MS5611, Baro
+from landsim.sensing.gnss import UBLOX_NEO_M9N, Gnss
 
 HZ = 120
 G_W = np.array([0.0, 0.0, 9.80665])

@@ -18,7 +18,6 @@ import statistics
 import time
 
 from landsim.controllers import load_controller
-from landsim.dynamics import Controls
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 

@@ -1,7 +1,7 @@
 """Cost of a Rerun recording: a rendered run with and without recording.
 
 Flies the rendered ``nominal`` episode (camera="render", baseline autopilot)
-in one process, alternately without and with a :class:`landsim.record.Recorder`
+in one process, alternately without and with a :class:`landsim.io.recorder.Recorder`
 (``--rounds`` times each; the first, unrecorded, warms up the renderer and is
 not counted), and prints the median wall time of each, their ratio, the time
 spent inside the recorder's calls (log_reset/log_step/close), what was logged
@@ -19,8 +19,8 @@ import time
 from pathlib import Path
 
 from landsim.controllers import load_controller
-from landsim.record import Recorder
-from landsim.report import summarise
+from landsim.io.recorder import Recorder
+from landsim.io.report import summarise
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 

@@ -23,12 +23,12 @@ import time
 
 import numpy as np
 
-from landsim import camera as cam
+from landsim.sensing import camera as cam
 from landsim.frames import euler_to_R
-from landsim.render import Renderer, _delete_offscreen, gl_camera_pose
+from landsim.sensing.render import Renderer, _delete_offscreen, gl_camera_pose
 from landsim.target import load_target
 
-import pyrender  # noqa: E402  (landsim.render chose the EGL platform)
+import pyrender  # noqa: E402  (landsim.sensing.render chose the EGL platform)
 
 
 def approach_pose(target, sensor: cam.SensorConfig, slant_m: float = 100.0):

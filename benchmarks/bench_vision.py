@@ -36,10 +36,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import cv2  # noqa: E402
 
-from landsim import camera as cam  # noqa: E402
+from landsim.sensing import camera as cam  # noqa: E402
 from landsim.frames import euler_to_R  # noqa: E402
-from landsim.render import Renderer  # noqa: E402
-from landsim.reproduce import BenchCase, bench_pose  # noqa: E402
+from landsim.sensing.render import Renderer  # noqa: E402
+from landsim.io.reproduce import BenchCase, bench_pose  # noqa: E402
 from landsim.target import load_target  # noqa: E402
 from landsim.vision import detect  # noqa: E402
 

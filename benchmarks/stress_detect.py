@@ -29,9 +29,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_vision import approach_frame  # noqa: E402
-from landsim import camera as cam  # noqa: E402
-from landsim.render import Renderer  # noqa: E402
-from landsim.reproduce import BenchCase, bench_pose  # noqa: E402
+from landsim.sensing import camera as cam  # noqa: E402
+from landsim.sensing.render import Renderer  # noqa: E402
+from landsim.io.reproduce import BenchCase, bench_pose  # noqa: E402
 from landsim.target import load_target  # noqa: E402
 from landsim.vision.detect import detect_markers  # noqa: E402
 

@@ -25,8 +25,9 @@ from PIL import Image
 from rerun.experimental import ViewerClient
 
 from landsim.controllers import load_controller
-from landsim.record import Recorder, _cli_env, _free_port, _listening, rerun_cli_path
-from landsim.report import summarise
+from landsim.io.recorder import Recorder
+from landsim.io.replay import _cli_env, _free_port, _listening, rerun_cli_path
+from landsim.io.report import summarise
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from landsim import camera as cam
+from landsim.sensing import camera as cam
 from landsim.frames import euler_to_R
 from landsim.paths import targets_dir
 from landsim.target import Target, load_target

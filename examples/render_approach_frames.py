@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from landsim import camera as cam
+from landsim.sensing import camera as cam
 from landsim.frames import euler_to_R
-from landsim.render import Renderer
+from landsim.sensing.render import Renderer
 from landsim.target import load_target
 
 

@@ -1,9 +1,13 @@
-"""landsim: closed-loop vision-based landing simulation for small fixed-wing UAVs."""
+"""landsim: closed-loop vision-based landing simulation for small fixed-wing UAVs.
+
+The package's rooms follow one step's data path (see the README's architecture):
+
+    scenario -> world (JSBSim) -> sensing -> vision -> nav (filter) -> control
+             -> sim (the core loop) -> shells: cli, envs (Gymnasium), io (record, report)
+
+Importing ``landsim`` or any room of the core imports neither Gymnasium nor
+Rerun. The Gymnasium IDs are registered by ``import landsim.envs`` (or
+``gymnasium.register_envs(landsim.envs)``).
+"""
 
 __version__ = "0.1.0"
-
-# Gymnasium IDs landsim/Approach-v0 and landsim/ApproachFast-v0 (landsim.envs);
-# registering imports neither the env module nor JSBSim.
-from landsim.envs import register_envs as _register_envs
-
-_register_envs()

@@ -70,16 +70,8 @@ def _cmd_run(args) -> int:
 
     from tqdm import tqdm
 
-    from landsim.report import (
-        FrameSaver,
-        estimation_report,
-        format_estimation,
-        format_summary,
-        plot_approach,
-        summarise,
-        write_json,
-    )
-    from landsim.dynamics import TrimError
+    from landsim.io.report import FrameSaver, estimation_report, format_estimation, format_summary, plot_approach, summarise, write_json
+    from landsim.world.dynamics import TrimError
     from landsim.sim import Simulation
 
     try:
@@ -94,7 +86,7 @@ def _cmd_run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     recorder = None
     if args.record:
-        from landsim.record import Recorder
+        from landsim.io.recorder import Recorder
 
         try:
             recorder = Recorder(args.record, scenario=scenario, target=sim.camera.target if sim.camera else None,
@@ -168,7 +160,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from landsim.record import replay
+    from landsim.io.replay import replay
 
     path = Path(args.file)
     if not path.is_file():
@@ -247,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the built-in targets")
     p.set_defaults(func=_cmd_target)
 
-    from landsim import reproduce
+    from landsim.io import reproduce
 
     p = sub.add_parser("reproduce", help="rerun the paper's static experiments on rendered images and compare")
     reproduce.add_arguments(p)

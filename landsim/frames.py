@@ -14,6 +14,8 @@ Conventions (see DESIGN.md, "Frames and conventions"):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -25,7 +27,13 @@ __all__ = [
     "quat_to_R",
     "R_to_quat",
     "quat_multiply",
+    "quat_exp",
+    "quat_log",
+    "skew",
+    "rotvec_to_R",
+    "R_to_rotvec",
     "wrap_pi",
+    "wrap_deg",
     "is_rotation",
     "cross3",
     "R_CV_GL",
@@ -81,14 +89,21 @@ def R_to_euler(R: np.ndarray) -> tuple[float, float, float]:
     return yaw, pitch, roll
 
 
-def quat_to_R(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion ``(w, x, y, z)``."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+def quat_to_R(q, *, normalise: bool = True) -> np.ndarray:
+    """Rotation matrix (3, 3) of a quaternion ``(w, x, y, z)``.
+
+    With ``normalise=False`` the quaternion is taken as unit already (4 floats
+    or an array; no division by its norm: the filter's hot path).
+    """
+    if normalise:
+        w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    else:
+        w, x, y, z = q
     return np.array(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
         ]
     )
 
@@ -113,24 +128,96 @@ def R_to_quat(R: np.ndarray) -> np.ndarray:
     return -q if q[0] < 0.0 else q
 
 
-def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Hamilton product ``p * q`` of ``(w, x, y, z)`` quaternions:
+def quat_multiply(p, q) -> tuple[float, float, float, float]:
+    """Hamilton product ``p * q`` of ``(w, x, y, z)`` quaternions, as 4 floats:
     ``quat_to_R(p * q) == quat_to_R(p) @ quat_to_R(q)``."""
     pw, px, py, pz = p
     qw, qx, qy, qz = q
-    return np.array(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ]
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
     )
+
+
+def quat_exp(rotvec) -> tuple[float, float, float, float]:
+    """Quaternion ``(w, x, y, z)`` of the rotation vector ``rotvec`` (rad), as 4 floats."""
+    x, y, z = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
+    n2 = x * x + y * y + z * z
+    if n2 > 1e-16:
+        n = math.sqrt(n2)
+        s = math.sin(0.5 * n) / n
+        return math.cos(0.5 * n), s * x, s * y, s * z
+    return 1.0 - n2 / 8.0, 0.5 * x, 0.5 * y, 0.5 * z  # Taylor, exact to O(n^3)
+
+
+def quat_log(q) -> np.ndarray:
+    """Rotation vector (3,) of a unit quaternion, angle in [0, pi]."""
+    w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    if w < 0.0:  # q and -q are the same rotation; take the short way
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return np.array([2.0 * x, 2.0 * y, 2.0 * z])
+    k = 2.0 * math.atan2(s, w) / s
+    return np.array([k * x, k * y, k * z])
+
+
+def skew(v) -> np.ndarray:
+    """[v]x, (3, 3): ``[v]x @ u = v x u``."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _as_vector3(v, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {v!r}")
+    return a
+
+
+def rotvec_to_R(rotvec) -> np.ndarray:
+    """Rotation matrix ``expm([w]x)`` (3, 3) of a rotation vector ``w`` (3,), rad (Rodrigues).
+
+    Raises:
+        ValueError: if ``rotvec`` is not 3 finite numbers.
+    """
+    w = _as_vector3(rotvec, "rotvec")
+    theta = float(np.sqrt(w @ w))
+    K = skew(w)
+    if theta < 1e-8:  # second-order series, exact to rounding at this size
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + (np.sin(theta) / theta) * K + ((1.0 - np.cos(theta)) / theta**2) * K @ K
+
+
+def R_to_rotvec(R) -> np.ndarray:
+    """Rotation vector ``w`` (3,), rad, ``|w| <= pi``, with ``expm([w]x) = R``.
+
+    Uses the quaternion of ``R`` so that small angles keep full precision.
+
+    Raises:
+        ValueError: if ``R`` is not a finite (3, 3) array.
+    """
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise ValueError(f"R must be a finite (3, 3) array, got shape {R.shape}")
+    q = R_to_quat(R)
+    s = float(np.linalg.norm(q[1:]))
+    if s < 1e-12:
+        return 2.0 * q[1:] / max(q[0], 1e-300)
+    angle = 2.0 * np.arctan2(s, q[0])
+    return q[1:] * (angle / s)
 
 
 def wrap_pi(angle_rad):
     """Wrap an angle (or array of angles) to [-pi, pi)."""
     return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def wrap_deg(angle_deg: float) -> float:
+    """Wrap an angle in degrees to [-180, 180)."""
+    return (angle_deg + 180.0) % 360.0 - 180.0
 
 
 #: Camera-frame change between OpenCV (x right, y down, z forward) and OpenGL

@@ -26,6 +26,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+from landsim.clock import PHYSICS_HZ
 from landsim.paths import scenarios_dir
 
 __all__ = [
@@ -43,8 +44,6 @@ __all__ = [
     "PHYSICS_HZ",
 ]
 
-#: JSBSim integration rate; every sensor rate must divide it.
-PHYSICS_HZ = 120
 
 
 class ScenarioError(ValueError):

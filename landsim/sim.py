@@ -21,136 +21,27 @@ not change another's noise.
 
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
-from landsim.dynamics import (
-    Controls,
-    Dynamics,
-    InitialCondition,
-    Touchdown,
-    TruthState,
-    TurbulenceConfig,
-    PHYSICS_DT_S,
-)
-from landsim.scenario import PHYSICS_HZ, Scenario
+from landsim.clock import PHYSICS_DT_S, PHYSICS_HZ
+from landsim.world.dynamics import Controls, Dynamics, InitialCondition, Touchdown, TruthState
+from landsim.world.wind import TurbulenceConfig
+from landsim.scenario import Scenario
+from landsim.rng import make_rng
+from landsim.state import Controller, NavState, Outcome, StepResult
+from landsim.world.wind import GustModel
 
 __all__ = [
-    "RNG_STREAMS",
-    "make_rng",
-    "NavState",
-    "Controller",
-    "Outcome",
-    "GustModel",
     "Simulation",
-    "StepResult",
     "LOG_COLUMNS",
     "STOPPED_SPEED_MPS",
 ]
 
-#: Fixed keys of the per-component random streams (never renumber: it would
-#: change every recorded episode).
-RNG_STREAMS = {"turbulence": 0, "gusts": 1, "imu": 2, "gnss": 3, "camera": 4, "vision": 5, "reset": 6, "baro": 7, "airspeed": 8, "nav_init": 9}
-
-_ZERO3 = np.zeros(3)
-_ZERO3.setflags(write=False)
 
 #: Ground speed below which the aircraft counts as stopped after touchdown.
 STOPPED_SPEED_MPS = 0.3
-
-
-def make_rng(seed: int, stream: str) -> np.random.Generator:
-    """The generator of one component (``stream`` in :data:`RNG_STREAMS`) for a run seed."""
-    return np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(RNG_STREAMS[stream],)))
-
-
-@dataclass(frozen=True)
-class NavState:
-    """What a controller knows about the aircraft (SI, W and A frames)."""
-
-    t_s: float
-    pos_W_m: np.ndarray  #: (3,) position; z = -height above the runway
-    vel_W_mps: np.ndarray  #: (3,) ground velocity
-    yaw_rad: float  #: heading relative to the runway axis
-    pitch_rad: float
-    roll_rad: float
-    rate_A_radps: np.ndarray  #: (3,) body rates p, q, r
-    airspeed_mps: float
-    on_ground: bool
-    #: (3,) 1-sigma of the attitude estimate (roll, pitch, yaw), rad; zeros for the truth
-    attitude_sigma_rad: np.ndarray = field(default_factory=lambda: _ZERO3)
-    #: (3,) 1-sigma of the position estimate in W, m; zeros for the truth
-    pos_sigma_m: np.ndarray = field(default_factory=lambda: _ZERO3)
-
-    @staticmethod
-    def from_truth(s: TruthState) -> "NavState":
-        return NavState(
-            t_s=s.t_s,
-            pos_W_m=s.pos_W_m,
-            vel_W_mps=s.vel_W_mps,
-            yaw_rad=s.yaw_rad,
-            pitch_rad=s.pitch_rad,
-            roll_rad=s.roll_rad,
-            rate_A_radps=s.rate_A_radps,
-            airspeed_mps=s.airspeed_mps,
-            on_ground=s.on_ground,
-        )
-
-
-class Controller(Protocol):
-    """A landing controller: the baseline autopilot, a trained policy, ..."""
-
-    def reset(self, scenario: Scenario) -> None: ...
-
-    def act(self, nav: NavState) -> Controls: ...
-
-
-class Outcome(str, enum.Enum):
-    """How an episode ended (``RUNNING`` until it does)."""
-
-    RUNNING = "running"
-    LANDED = "landed"
-    CRASHED = "crashed"
-    TIMEOUT = "timeout"
-    OUT_OF_BOUNDS = "out-of-bounds"
-    INTERRUPTED = "interrupted"
-
-
-class GustModel:
-    """Random discrete 1-cosine gusts along the wind direction.
-
-    Gust start times are a Poisson process with mean interval
-    ``interval_s``; each gust lasts ``length_s`` and peaks at
-    ``amplitude_mps`` times a random factor in [0.5, 1]. All events are drawn
-    at construction, so the wind at any time is a pure function of the seed.
-    """
-
-    def __init__(self, rng: np.random.Generator, *, amplitude_mps: float, interval_s: float, length_s: float, horizon_s: float):
-        self.length_s = float(length_s)
-        starts, peaks = [], []
-        t = 0.0
-        while amplitude_mps > 0.0:
-            t += float(rng.exponential(interval_s))
-            if t >= horizon_s:
-                break
-            starts.append(t)
-            peaks.append(amplitude_mps * float(rng.uniform(0.5, 1.0)))
-        self.starts_s = np.array(starts)
-        self.peaks_mps = np.array(peaks)
-
-    def __call__(self, t_s: float) -> float:
-        """Gust speed (m/s, along the wind) at time ``t_s``."""
-        if self.starts_s.size == 0:
-            return 0.0
-        tau = t_s - self.starts_s
-        active = (tau >= 0.0) & (tau < self.length_s)
-        if not active.any():
-            return 0.0
-        return float(np.sum(self.peaks_mps[active] * 0.5 * (1.0 - np.cos(2.0 * math.pi * tau[active] / self.length_s))))
 
 
 #: Columns of :attr:`Simulation.log` (one row per control step).
@@ -180,20 +71,6 @@ LOG_COLUMNS = (
     "throttle",
     "on_ground",
 )
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """What one step returns."""
-
-    truth: TruthState
-    nav: NavState
-    outcome: Outcome
-    frame: object | None = None  #: landsim.camera_rig.CameraFrame when a camera frame was taken this step
-
-    @property
-    def done(self) -> bool:
-        return self.outcome is not Outcome.RUNNING
 
 
 class Simulation:
@@ -247,8 +124,8 @@ class Simulation:
         self.camera_mode = camera
         self.camera = None
         if camera != "off":
-            from landsim.camera_rig import CameraRig
-            from landsim.render import RunwayConfig
+            from landsim.sensing.camera_rig import CameraRig
+            from landsim.sensing.render import RunwayConfig
             from landsim.target import load_target
 
             try:
@@ -323,7 +200,7 @@ class Simulation:
         self._next_frame_step = self.steps_per_frame
         nav = NavState.from_truth(truth)
         if self.navigation == "estimate":
-            from landsim.navigation import Navigator
+            from landsim.nav.navigator import Navigator
 
             self.navigator = Navigator(
                 scenario=sc, seed=self.seed, target=self.camera.target, gimbal=self.camera.config.gimbal,

@@ -1,7 +1,7 @@
 """The baseline autopilot as a policy for landsim's Gymnasium envs: observation -> action.
 
     import gymnasium as gym
-    import landsim
+    import landsim.envs  # registers the IDs
     from landsim.controllers import load_controller  # or: from policies.baseline_env import BaselineEnvPolicy
 
     env = gym.make("landsim/ApproachFast-v0")

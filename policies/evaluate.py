@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from landsim.controllers import load_controller
-from landsim.report import summarise
+from landsim.io.report import summarise
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 
@@ -81,7 +81,7 @@ def _env_policy(spec: str):
 def _fly_env(scenario, seed: int, policy, env_kwargs: dict, spec: str) -> dict:
     import gymnasium as gym
 
-    import landsim  # noqa: F401  (registers the env IDs)
+    import landsim.envs  # noqa: F401  (registers the env IDs)
     from landsim.envs import APPROACH_FAST_ID
 
     env = gym.make(APPROACH_FAST_ID, scenario=scenario, **env_kwargs)

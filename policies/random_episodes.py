@@ -25,7 +25,7 @@ def run(episodes: int, *, seed: int, randomization: str, action_mode: str, scena
     """Fly the episodes; returns the counts printed by :func:`main`."""
     import gymnasium as gym
 
-    import landsim  # noqa: F401  (registers the env IDs)
+    import landsim.envs  # noqa: F401  (registers the env IDs)
     from landsim.envs import APPROACH_FAST_ID, Randomization
 
     rand = Randomization.mild() if randomization == "mild" else Randomization()

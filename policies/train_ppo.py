@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-import landsim  # noqa: F401  (registers the env IDs)
+import landsim.envs  # noqa: F401  (registers the env IDs)
 from landsim.envs import APPROACH_FAST_ID, Randomization
 
 RANDOMIZATIONS = {"off": Randomization, "mild": Randomization.mild}

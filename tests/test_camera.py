@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from landsim import camera as cam
+from landsim.sensing import camera as cam
 from landsim.frames import euler_to_R
 
 SENSOR = cam.SensorConfig()

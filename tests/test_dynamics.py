@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from landsim.dynamics import Controls, Dynamics, InitialCondition, PROPS, TurbulenceConfig, FT
+from landsim.world.dynamics import Controls, Dynamics, InitialCondition, PROPS, FT
+from landsim.world.wind import TurbulenceConfig
 
 
 def _dyn(heading_deg=90.0):

@@ -16,19 +16,12 @@ import math
 import numpy as np
 import pytest
 
-from landsim.estimation import (
-    ERROR_STATE,
-    FilterConfig,
-    NavFilter,
-    attitude_error_A,
-    chi2_interval,
-    error_state,
-    euler_jacobian,
-    initial_covariance,
-    nees,
-)
+from landsim.nav.filter import ERROR_STATE, FilterConfig, NavFilter, euler_jacobian, initial_covariance
+from landsim.nav.evaluation import attitude_error_A, chi2_interval, error_state, nees
 from landsim.frames import euler_to_R, quat_to_R
-from landsim.sensors import ICM_20602, UBLOX_NEO_M9N, DeliveryQueue, Gnss, Imu, ImuSample
+from landsim.sensing.imu import ICM_20602, Imu, ImuSample
+from landsim.sensing.gnss import UBLOX_NEO_M9N, Gnss
+from landsim.sensing.delivery import DeliveryQueue
 
 HZ = 120
 DT = 1.0 / HZ
@@ -559,8 +552,8 @@ def test_coriolis_term_of_the_earth_fixed_frame():
     east (specific force = -g, no rotation) bends the velocity by the
     Coriolis acceleration -2 omega x v, which the filter integrates; without
     it the velocity stays put."""
-    from landsim.dynamics import EARTH_RATE_RADPS, earth_rate_W_radps
-    from landsim.sensors import ImuSample
+    from landsim.world.geodesy import EARTH_RATE_RADPS, earth_rate_W_radps
+    from landsim.sensing.imu import ImuSample
 
     w_ie = earth_rate_W_radps(0.0, math.radians(90.0))  # equator, runway (W x) pointing east
     np.testing.assert_allclose(w_ie, [0.0, -EARTH_RATE_RADPS, 0.0], atol=1e-20)  # north is W -y

@@ -7,9 +7,10 @@ import sys
 import pytest
 
 from landsim.controllers import load_controller
-from landsim.report import summarise
+from landsim.io.report import summarise
 from landsim.scenario import load_scenario
-from landsim.sim import Outcome, Simulation
+from landsim.state import Outcome
+from landsim.sim import Simulation
 
 ALONG_M, ACROSS_M, SINK_MPS = 10.0, 2.0, 1.0  # the project's acceptance bounds
 
@@ -69,7 +70,7 @@ def test_same_seed_same_summary_bit_for_bit(tmp_path):
 
 def test_hard_touchdown_is_a_crash():
     # A controller that holds the trim and cuts the motor flies into the ground on its glide path.
-    from landsim.dynamics import Controls
+    from landsim.world.dynamics import Controls
 
     class Dive:
         def reset(self, scenario):
@@ -87,7 +88,7 @@ def test_hard_touchdown_is_a_crash():
 def test_timeout_and_out_of_bounds_outcomes(tmp_path):
     import dataclasses
 
-    from landsim.dynamics import Controls
+    from landsim.world.dynamics import Controls
 
     sc = load_scenario("nominal")
     short = dataclasses.replace(sc, limits=dataclasses.replace(sc.limits, time_s=5.0))

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from landsim import markers
+from landsim.target import markers
 from landsim.paths import targets_dir
 
 TABLE = markers.code_table()

@@ -3,7 +3,7 @@
 import pytest
 
 from landsim.controllers import load_controller
-from landsim.report import estimation_report, summarise
+from landsim.io.report import estimation_report, summarise
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 

@@ -14,9 +14,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import landsim  # noqa: F401  (registers the IDs)
+import landsim.envs  # noqa: F401  (registers the IDs)
 from landsim.controllers import load_controller
-from landsim.dynamics import Controls
+from landsim.world.dynamics import Controls
 from landsim.envs import APPROACH_FAST_ID
 from landsim.envs.sb3 import PolicyController, read_env_settings
 from landsim.scenario import load_scenario

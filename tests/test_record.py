@@ -1,4 +1,4 @@
-"""Rerun recordings of episodes (landsim.record), end to end: real JSBSim
+"""Rerun recordings of episodes (landsim.io.recorder), end to end: real JSBSim
 through landsim.sim.Simulation, the real renderer, the real Rerun SDK and CLI.
 
 One rendered ``nominal`` episode is flown and recorded for the module; its
@@ -19,16 +19,18 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from landsim.camera import CameraPose, Intrinsics, project_points, sensor_preset
-from landsim.camera_rig import CameraFrame
+from landsim.sensing.camera import CameraPose, Intrinsics, project_points, sensor_preset
+from landsim.sensing.camera_rig import CameraFrame
 from landsim.controllers import load_controller
 from landsim.frames import euler_to_R
-from landsim.record import TIMELINE, Recorder, WebViewer, verify
-from landsim.report import summarise
+from landsim.io.scene import TIMELINE
+from landsim.io.recorder import Recorder
+from landsim.io.replay import WebViewer, verify
+from landsim.io.report import summarise
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 from landsim.target import load_target
-from landsim.vision_fix import VisionFix
+from landsim.vision.fix import VisionFix
 
 
 def read_series(path, entity: str, component: str) -> tuple[np.ndarray, list]:
@@ -268,6 +270,6 @@ def test_bad_arguments_are_value_errors(tmp_path):
 
 
 def test_the_core_loop_does_not_import_rerun():
-    code = ("import sys, landsim.sim, landsim.report, landsim.camera_rig; "
+    code = ("import sys, landsim.sim, landsim.io.report, landsim.sensing.camera_rig; "
             "sys.exit(1 if any(m == 'rerun' or m.startswith('rerun.') for m in sys.modules) else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0, "landsim.sim must not import rerun"

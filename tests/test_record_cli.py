@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from landsim.record import verify
+from landsim.io.replay import verify
 
 
 def test_run_record_and_replay_errors(tmp_path):
@@ -28,7 +28,7 @@ def test_run_record_and_replay_errors(tmp_path):
 def test_env_record_path_writes_one_recording_per_episode(tmp_path):
     import gymnasium as gym
 
-    import landsim  # noqa: F401  (registers the environments)
+    import landsim.envs  # noqa: F401  (registers the environments)
     from landsim.controllers import load_controller
 
     env = gym.make("landsim/ApproachFast-v0", observation="truth", record_path=str(tmp_path / "ep.rrd"))

@@ -1,14 +1,14 @@
 """Renderer: real pyrender offscreen images (EGL) measured against the
-pinhole geometry of landsim.camera."""
+pinhole geometry of landsim.sensing.camera."""
 
 import cv2
 import numpy as np
 import pytest
 
-from landsim import camera as cam
-from landsim import markers
+from landsim.sensing import camera as cam
+from landsim.target import markers
 from landsim.frames import R_CV_GL, euler_to_R
-from landsim.render import Renderer, RenderConfig, gl_camera_pose
+from landsim.sensing.render import Renderer, RenderConfig, gl_camera_pose
 from landsim.target import load_target
 
 SENSOR = cam.SensorConfig()

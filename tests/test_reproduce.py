@@ -1,4 +1,4 @@
-"""The paper's bench experiments (landsim.reproduce) on rendered images:
+"""The paper's bench experiments (landsim.io.reproduce) on rendered images:
 the whole chain -- render, detect, decode, RAC / refined solve, paper eq.
 10-14 -- recovers the set attitude."""
 
@@ -11,9 +11,9 @@ import json
 import numpy as np
 import pytest
 
-from landsim import reproduce
-from landsim.camera import project_points
-from landsim.reproduce import BenchCase, bench_pose, run_reproduction
+from landsim.io import reproduce
+from landsim.sensing.camera import project_points
+from landsim.io.reproduce import BenchCase, bench_pose, run_reproduction
 from landsim.target import load_target
 from landsim.vision import attitude_from_camera
 

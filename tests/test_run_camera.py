@@ -7,7 +7,7 @@ import sys
 import cv2
 import numpy as np
 
-from landsim.camera import CameraPose, Intrinsics, project_points
+from landsim.sensing.camera import CameraPose, Intrinsics, project_points
 from landsim.target import load_target
 
 

@@ -9,20 +9,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from landsim.sensors import (
-    CEP_TO_SIGMA,
-    G0_MPS2,
-    ICM_20602,
-    MPU_6000,
-    MS5611,
-    UBLOX_NEO_M8N,
-    Baro,
-    DeliveryQueue,
-    Gnss,
-    Imu,
-    ImuSpec,
-)
-from landsim.sim import make_rng
+from landsim.sensing.gnss import CEP_TO_SIGMA, UBLOX_NEO_M8N, Gnss
+from landsim.sensing.imu import G0_MPS2, ICM_20602, MPU_6000, Imu, ImuSpec
+from landsim.sensing.baro import MS5611, Baro
+from landsim.sensing.delivery import DeliveryQueue
+from landsim.rng import make_rng
 
 HZ = 120
 DEG = math.pi / 180.0

@@ -2,7 +2,7 @@
 EGL), checked against the exact pinhole projection of the true pose.
 
 Frames: the ``paper`` target on the bench (camera fixed along body x,
-aimed at the board centre; landsim.reproduce.bench_pose) and the
+aimed at the board centre; landsim.io.reproduce.bench_pose) and the
 ``landing`` target along the default approach (5 deg glide path, gimbal on
 the target centre, auto-zoom), as in examples/landing_target_visibility.py.
 """
@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from landsim import camera as cam
-from landsim.camera import project_points
+from landsim.sensing import camera as cam
+from landsim.sensing.camera import project_points
 from landsim.frames import euler_to_R
-from landsim.render import Renderer
-from landsim.reproduce import BenchCase, bench_pose
+from landsim.sensing.render import Renderer
+from landsim.io.reproduce import BenchCase, bench_pose
 from landsim.target import load_target
 from landsim.vision import attitude_from_camera
 from landsim.vision.detect import (

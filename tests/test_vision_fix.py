@@ -2,11 +2,11 @@
 
 import numpy as np
 
-from landsim.camera import R_CA_from_angles
+from landsim.sensing.camera import R_CA_from_angles
 from scipy.spatial.transform import Rotation
 from landsim.frames import euler_to_R
 from landsim.vision import project, solve_refined
-from landsim.vision_fix import vision_fix_from_pose
+from landsim.vision.fix import vision_fix_from_pose
 
 
 def test_fix_recovers_attitude_and_cg_position_with_consistent_covariance():

@@ -8,7 +8,7 @@ Poses: camera 0.5-3 m from an aim point near the target centre, optical axis
 50-75 deg from the target normal ("tilt"), any azimuth, any roll about the
 optical axis. That tilt range is the paper's bench: its board lies flat on the
 table and the camera looks forward and down at pitch -15 .. -40 deg, so the
-optical axis is 90 - |pitch| from the board normal (``landsim.reproduce``
+optical axis is 90 - |pitch| from the board normal (``landsim.io.reproduce``
 renders the same geometry). ``in_frame=True`` (the default) keeps only poses
 whose 20 points all fall on the 1292 x 964 sensor (rejection sampling): with
 this board that limits the accepted poses to f of about 12-22 mm at about
@@ -24,12 +24,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from landsim.frames import euler_to_R, wrap_pi
+from landsim.frames import R_to_rotvec, euler_to_R, rotvec_to_R, wrap_pi
 from landsim.vision import (
-    R_to_rotvec,
     attitude_from_camera,
     project,
-    rotvec_to_R,
     solve_pnp_known_f,
     solve_rac,
     solve_refined,

@@ -1,7 +1,9 @@
-"""Gymnasium environments of landsim (registered when ``landsim`` is imported).
+"""Gymnasium environments of landsim, registered when this package is imported.
 
     import gymnasium as gym
-    import landsim  # registers the IDs below
+    import landsim.envs
+
+    gym.register_envs(landsim.envs)  # Gymnasium's convention (import alone registers too)
 
     env = gym.make("landsim/ApproachFast-v0", scenario="nominal")
     obs, info = env.reset(seed=0)
@@ -12,8 +14,10 @@ IDs (see :class:`landsim.envs.approach.ApproachEnv` for the spec):
   vision solver and filter in the loop); ``include_image=True`` adds the image.
 * ``landsim/ApproachFast-v0`` -- no rendering, for training at physics speed.
 
-This package's ``__init__`` stays light (the env module, and with it JSBSim,
-is imported on first use): importing ``landsim`` only registers the IDs.
+This package's ``__init__`` stays light: it imports Gymnasium and registers
+the IDs; the env module, and with it JSBSim, is imported on first use. The
+core (``import landsim``, ``landsim.sim`` and everything below it) never
+imports Gymnasium.
 """
 
 from __future__ import annotations
@@ -43,6 +47,9 @@ def register_envs() -> None:
         if env_id not in gymnasium.registry:
             # No max_episode_steps: the scenario's [limits] time_s truncates the episode.
             gymnasium.register(id=env_id, entry_point=_ENTRY_POINT, kwargs={"fast": fast})
+
+
+register_envs()
 
 
 def __getattr__(name: str):

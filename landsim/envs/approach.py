@@ -22,7 +22,8 @@ from gymnasium import spaces
 
 from landsim.envs.interface import ACTION_MODES, ApproachInterface, observation_bounds
 from landsim.scenario import Scenario, load_scenario
-from landsim.sim import NavState, Outcome, Simulation, StepResult
+from landsim.state import NavState, Outcome, StepResult
+from landsim.sim import Simulation
 
 __all__ = ["ApproachEnv", "Randomization", "RewardConfig", "SUCCESS_BOUNDS"]
 
@@ -516,8 +517,8 @@ class ApproachEnv(gym.Env):
         low, high = observation_bounds()
         state_space = spaces.Box(low=low, high=high, dtype=np.float32)
         if include_image:
-            from landsim.camera import sensor_preset
-            from landsim.camera_rig import CameraRigConfig
+            from landsim.sensing.camera import sensor_preset
+            from landsim.sensing.camera_rig import CameraRigConfig
 
             sensor = sensor_preset(CameraRigConfig().sensor)
             self._image_shape = (sensor.height_px, sensor.width_px, 3)
@@ -623,7 +624,7 @@ class ApproachEnv(gym.Env):
                 and td["sink_rate_mps"] <= SUCCESS_BOUNDS["sink_rate_mps"]
             )
             if self._recorder is not None:
-                from landsim.report import summarise
+                from landsim.io.report import summarise
 
                 self._recorder.close(summarise(self._sim, controller="gymnasium agent"))
                 self._recorder = None
@@ -634,7 +635,7 @@ class ApproachEnv(gym.Env):
             return None
         frame = self._last_frame
         if frame is not None and frame.image is not None:
-            from landsim.camera import project_points
+            from landsim.sensing.camera import project_points
             from landsim.envs.view import camera_overlay
 
             target = self._sim.camera.target
@@ -661,7 +662,7 @@ class ApproachEnv(gym.Env):
     # ------------------------------------------------------------- internals
     def _start_recording(self, scenario, episode_seed: int, result) -> None:
         """Episode n (from 0) goes to record_path, ``<stem>-<n>.rrd`` from the second on."""
-        from landsim.record import Recorder
+        from landsim.io.recorder import Recorder
 
         n, self._episodes = self._episodes, self._episodes + 1
         p = self.record_path

@@ -12,16 +12,19 @@ in the env and in ``python -m landsim run --controller saved.zip``:
 * :class:`ApproachInterface` -- for one scenario: ``observe(nav)`` (a
   :class:`landsim.sim.NavState` to the scaled float32 vector) and
   ``controls(action, nav)`` (an action in [-1, 1]^4 to
-  :class:`landsim.dynamics.Controls`, through the attitude mode's inner loops
+  :class:`landsim.world.dynamics.Controls`, through the attitude mode's inner loops
   when that mode is used).
 
 No Gymnasium here: numpy and the core loop's types only.
 
 The glide-path reference is the baseline autopilot's ``h_ref(x)`` (glide path
 joined to its exponential flare, for the main wheels), and the attitude mode's
-inner loops use the baseline's gains and trim tables; both come from the
-baseline controller loaded the way the CLI loads it
-(``landsim.controllers.load_controller("baseline")``).
+inner loops use the baseline's gains and trim tables; both come from
+:class:`landsim.control.baseline.BaselineAutopilot` with its default gains,
+imported (never loaded from ``policies/``), so that a user's edit of a
+controller file cannot change what an agent observes. A change of those
+defaults changes the observation: bump :data:`OBSERVATION_VERSION` (a test
+pins the reference).
 """
 
 from __future__ import annotations
@@ -31,9 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landsim.dynamics import Controls
+from landsim.control.baseline import BaselineAutopilot
+from landsim.world.dynamics import Controls
 from landsim.scenario import Scenario
-from landsim.sim import NavState
+from landsim.state import NavState
 
 __all__ = [
     "ObservationField",
@@ -180,11 +184,10 @@ class ApproachInterface:
     def __init__(self, *, action_mode: str = "surfaces"):
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode = {action_mode!r}: use one of {', '.join(map(repr, ACTION_MODES))}")
-        from landsim.controllers import load_controller
-
         self.action_mode = action_mode
-        #: the baseline autopilot: its h_ref(x), wheel geometry, gains and trim tables
-        self.reference = load_controller("baseline")
+        #: the baseline autopilot with its default gains: its h_ref(x), wheel
+        #: geometry, inner-loop gains and trim tables (landsim.control.baseline)
+        self.reference = BaselineAutopilot()
         self._scenario: Scenario | None = None
 
     def reset(self, scenario: Scenario) -> None:

@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from landsim.dynamics import Controls
+from landsim.world.dynamics import Controls
 from landsim.envs.interface import OBSERVATION_FIELDS, OBSERVATION_VERSION, ApproachInterface
 from landsim.scenario import Scenario
-from landsim.sim import NavState
+from landsim.state import NavState
 
 __all__ = ["ALGORITHMS", "save_policy", "read_env_settings", "PolicyController", "load_policy_controller"]
 

@@ -14,9 +14,7 @@ W the runway frame (target plane z_W = 0), pixels square, no distortion.
 
 from landsim.vision.attitude import attitude_from_camera
 from landsim.vision.solver import (
-    R_to_rotvec,
     project,
-    rotvec_to_R,
     solve_pnp_known_f,
     solve_rac,
     solve_refined,
@@ -28,8 +26,6 @@ __all__ = [
     "solve_pnp_known_f",
     "project",
     "attitude_from_camera",
-    "rotvec_to_R",
-    "R_to_rotvec",
 ]
 
 # Detection and decoding of the coded markers in an image, pose from them

@@ -51,7 +51,7 @@ Pipeline (one image, OpenCV and NumPy only):
    slot); fitted dots lie within ``max_fit_residual`` (marker units) of their
    slots; the disc predicted by the homography matches the measured one; the
    whole marker (its outer circle through the homography) lies inside the
-   image with ``border_px`` to spare; :func:`landsim.markers.identify` finds
+   image with ``border_px`` to spare; :func:`landsim.target.markers.identify` finds
    the word with at most ``max_errors`` corrected bits *and* at rotation 0
    (the start found from the initial point must agree with the code's own
    rotation); the ID belongs to the target; when a neighbour's mark also
@@ -107,7 +107,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landsim import markers
+from landsim.target import markers
 from landsim.target import Target
 from landsim.vision.solver import solve_rac, solve_refined
 
@@ -133,7 +133,7 @@ class DetectorConfig:
     ``min_contrast_dn``: least difference between the marks' white and the
     board's black.
     ``min_disc_area_px``: smallest centre disc (pixels of its component).
-    ``max_errors``: bit errors :func:`landsim.markers.identify` may correct
+    ``max_errors``: bit errors :func:`landsim.target.markers.identify` may correct
     (0 or 1; see the module docstring). ``min_bit_margin``: each bit sample
     must be at least this fraction of the disc/board contrast away from the
     threshold. ``max_fit_residual``: largest distance (units of R) between a
@@ -360,7 +360,7 @@ def _min_singular_h(H: np.ndarray, pts) -> float:
 
 @functools.lru_cache(maxsize=4096)
 def _identify(word: int, max_errors: int):
-    """:func:`landsim.markers.identify` over all rotations, memoised."""
+    """:func:`landsim.target.markers.identify` over all rotations, memoised."""
     return markers.identify(word, max_errors=max_errors, any_rotation=True)
 
 
@@ -823,7 +823,6 @@ def detect_markers(
         module docstring); ``uv_px`` is the disc's ellipse centre, not yet
         corrected to the projected marker centre (:func:`solve_detections`).
     """
-    import cv2
 
     if not isinstance(target, Target):
         raise ValueError(f"target must be a landsim.target.Target, got {type(target).__name__}")

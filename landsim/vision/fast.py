@@ -24,7 +24,7 @@ that both feed :func:`landsim.vision.detect.solve_detections` the same way
 
 Noise calibration (:func:`calibrate_pixel_noise`; rerun it with
 ``python -m landsim.vision.fast``): rendered 1292 x 964 frames (pyrender,
-default :class:`~landsim.render.RenderConfig`, no image effects) of the
+default :class:`~landsim.sensing.render.RenderConfig`, no image effects) of the
 ``paper`` target on the bench (lenses 12-35 mm, 0.8-3.4 m, pitch -15 to -60
 deg, yaw and roll +-30 deg) and of the ``landing`` target along the default
 approach (5 deg glide path, auto-zoom, 150 to 25 m slant range); the error of
@@ -56,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landsim.camera import CameraPose, Intrinsics, project_points
+from landsim.sensing.camera import CameraPose, Intrinsics, project_points
 from landsim.target import Target
 from landsim.vision.detect import Detection, disc_ellipse_centres_px
 
@@ -308,8 +308,8 @@ class NoiseCalibration:
 
 def _bench_frames(target: Target, rng: np.random.Generator, n: int):
     """Random bench poses: camera along body x (R_CA at zero gimbal angles),
-    aimed at the board centre (see landsim.reproduce)."""
-    from landsim import camera as cam
+    aimed at the board centre (see landsim.io.reproduce)."""
+    from landsim.sensing import camera as cam
     from landsim.frames import euler_to_R
 
     sensor = cam.SensorConfig()
@@ -327,7 +327,7 @@ def _bench_frames(target: Target, rng: np.random.Generator, n: int):
 def _approach_frames(target: Target, rng: np.random.Generator, n: int):
     """The default approach: 5 deg glide path to the target centre, wings
     level, pitch -1 deg, gimbal on the target centre, auto-zoom (share 0.7)."""
-    from landsim import camera as cam
+    from landsim.sensing import camera as cam
     from landsim.frames import euler_to_R
 
     sensor = cam.SensorConfig()
@@ -353,12 +353,12 @@ def calibrate_pixel_noise(
 ) -> NoiseCalibration:
     """Render frames, detect, and fit :class:`PixelNoiseModel` (module
     docstring). ``read_noise_std_dn`` > 0 adds Gaussian read noise to every
-    frame (:func:`landsim.camera.apply_image_effects`) before detection,
+    frame (:func:`landsim.sensing.camera.apply_image_effects`) before detection,
     to calibrate for a noisier camera. About 0.1 s per frame on 2 cores."""
     from scipy.optimize import least_squares
 
-    from landsim.camera import ImageEffectsConfig, apply_image_effects
-    from landsim.render import Renderer
+    from landsim.sensing.camera import ImageEffectsConfig, apply_image_effects
+    from landsim.sensing.render import Renderer
     from landsim.target import load_target
     from landsim.vision.detect import detect_markers
 

@@ -32,65 +32,19 @@ import functools
 
 import numpy as np
 
-from landsim.frames import R_to_quat, cross3, is_rotation  # R_to_quat: (w, x, y, z), w >= 0
+from landsim.frames import cross3, is_rotation, rotvec_to_R
 
 __all__ = [
     "solve_rac",
     "solve_refined",
     "solve_pnp_known_f",
     "project",
-    "rotvec_to_R",
-    "R_to_rotvec",
 ]
 
 
 # --------------------------------------------------------------------------
 # small rotation helpers (exp / log map of SO(3))
 # --------------------------------------------------------------------------
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def rotvec_to_R(rotvec) -> np.ndarray:
-    """Rotation matrix ``expm([w]x)`` of a rotation vector (Rodrigues).
-
-    Args:
-        rotvec: shape (3,), rotation axis times angle, radians.
-
-    Returns:
-        (3, 3) rotation matrix.
-
-    Raises:
-        ValueError: if ``rotvec`` is not 3 finite numbers.
-    """
-    return _expm_so3(_as_vector(rotvec, 3, "rotvec"))
-
-
-def _expm_so3(w: np.ndarray) -> np.ndarray:
-    theta = float(np.sqrt(w @ w))
-    K = _skew(w)
-    if theta < 1e-8:  # second-order series, exact to rounding at this size
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + (np.sin(theta) / theta) * K + ((1.0 - np.cos(theta)) / theta**2) * K @ K
-
-
-def R_to_rotvec(R) -> np.ndarray:
-    """Rotation vector ``w`` (shape (3,), radians, |w| <= pi) with ``expm([w]x) = R``.
-
-    Uses the quaternion of ``R`` so that small angles keep full precision.
-
-    Raises:
-        ValueError: if ``R`` is not a finite (3, 3) array.
-    """
-    R = _as_matrix(R, "R")
-    q = R_to_quat(R)
-    s = float(np.linalg.norm(q[1:]))
-    if s < 1e-12:
-        return 2.0 * q[1:] / max(q[0], 1e-300)
-    angle = 2.0 * np.arctan2(s, q[0])
-    return q[1:] * (angle / s)
 
 
 # --------------------------------------------------------------------------
@@ -586,7 +540,7 @@ def solve_refined(
                 converged = True
                 break
             step = step_n / D
-            R_new = _expm_so3(step[:3]) @ R
+            R_new = rotvec_to_R(step[:3]) @ R
             t_new = t + step[3:6]
             f_new = f + step[6]
             r_new, z_new, _ = _residuals_and_jacobian(W, I, pp, R_new, t_new, f_new, jac=False)

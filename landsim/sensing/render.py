@@ -406,8 +406,8 @@ class Renderer:
         return np.ascontiguousarray(color[..., :3])
 
     def render_pose(self, *, pose, intrinsics) -> np.ndarray:
-        """:meth:`render` for a :class:`landsim.camera.CameraPose` and
-        :class:`landsim.camera.Intrinsics` (whose size must match)."""
+        """:meth:`render` for a :class:`landsim.sensing.camera.CameraPose` and
+        :class:`landsim.sensing.camera.Intrinsics` (whose size must match)."""
         if (intrinsics.width_px, intrinsics.height_px) != (self.width_px, self.height_px):
             raise ValueError(
                 f"Renderer.render_pose: intrinsics are for {intrinsics.width_px}x{intrinsics.height_px}, "

@@ -41,7 +41,7 @@ Experiments
     (yaw against pitch at roll 0) are read from this grid;
 (d) the six positions of Table 5 (roll ~ 0, pitch -15 .. -40).
 
-Each case is rendered (``landsim.render``, default lighting, no image
+Each case is rendered (``landsim.sensing.render``, default lighting, no image
 effects), measured with :func:`landsim.vision.detect.detect_markers` and
 :func:`landsim.vision.detect.solve_detections` (that is,
 :func:`~landsim.vision.detect.measure_pose`), and the attitude obtained from
@@ -68,13 +68,13 @@ import csv
 import io
 import json
 import math
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from landsim.fileio import write_atomic
+from landsim.frames import wrap_deg
 
 __all__ = ["BenchCase", "bench_pose", "run_reproduction", "add_arguments", "main", "PAPER_FIGURES"]
 
@@ -190,11 +190,11 @@ def bench_pose(target, case: BenchCase, *, frame_share: float = FRAME_SHARE):
     """Camera pose and intrinsics of a bench case (module docstring).
 
     Returns ``(pose, intrinsics, R_CA, distance_m)``: the
-    :class:`landsim.camera.CameraPose`, :class:`landsim.camera.Intrinsics`,
+    :class:`landsim.sensing.camera.CameraPose`, :class:`landsim.sensing.camera.Intrinsics`,
     the fixed camera-to-body rotation (3, 3) and the camera-to-board-centre
     distance [m].
     """
-    from landsim import camera as cam
+    from landsim.sensing import camera as cam
     from landsim.frames import euler_to_R
 
     if not 0.0 < frame_share <= 1.0:
@@ -216,12 +216,8 @@ def bench_pose(target, case: BenchCase, *, frame_share: float = FRAME_SHARE):
     return pose, intr, R_CA, d
 
 
-def _wrap_deg(x: float) -> float:
-    return (x + 180.0) % 360.0 - 180.0
-
-
 def _measure(renderer, target, case: BenchCase) -> dict:
-    from landsim.camera import project_points
+    from landsim.sensing.camera import project_points
     from landsim.vision import attitude_from_camera
     from landsim.vision.detect import detect_markers, solve_detections
 
@@ -248,7 +244,7 @@ def _measure(renderer, target, case: BenchCase) -> dict:
         yaw, pitch, roll = np.degrees(attitude_from_camera(R_CW, R_CA))
         for a, v in zip(ANGLES, (yaw, pitch, roll)):
             row[f"{a}_{s}_deg"] = float(v)
-            row[f"{a}_{s}_err_deg"] = _wrap_deg(getattr(case, f"{a}_deg") - float(v))  # set - measured
+            row[f"{a}_{s}_err_deg"] = wrap_deg(getattr(case, f"{a}_deg") - float(v))  # set - measured
         row[f"f_{s}_px"] = float(f)
     return row
 
@@ -544,7 +540,7 @@ def run_reproduction(out_dir, *, quick: bool = False, progress: bool = True) -> 
     matplotlib.use("Agg")
     from tqdm import tqdm
 
-    from landsim.render import Renderer
+    from landsim.sensing.render import Renderer
     from landsim.target import load_target
 
     out = Path(out_dir)

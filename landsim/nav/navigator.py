@@ -11,7 +11,7 @@ step of :class:`landsim.sim.Simulation` (``navigation="estimate"``):
    rendered image (detector + solver) or, in fast mode, from the exact
    projection of the decodable markers plus calibrated pixel noise (same
    solver) -- and turned into an attitude + position fix with the gimbal's
-   encoder angles (:mod:`landsim.vision_fix`), queued with the camera latency;
+   encoder angles (:mod:`landsim.vision.fix`), queued with the camera latency;
 4. whatever is due is delivered to the filter, at the time it was taken
    (the filter rolls back for late measurements);
 5. the estimate becomes the :class:`~landsim.sim.NavState` the controller sees
@@ -30,16 +30,24 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from landsim.estimation import FilterConfig, NavFilter, attitude_error_A, initial_covariance
-from landsim.frames import euler_to_R, rot_x
-from landsim.sensors import ICM_20602, MS5611, UBLOX_NEO_M8N, Baro, DeliveryQueue, Gnss, Imu, ImuSample
-from landsim.vision_fix import VisionFix, vision_fix_from_pose
+from landsim.nav.filter import FilterConfig, NavFilter, initial_covariance
+from landsim.nav.evaluation import attitude_error_A
+from landsim.frames import euler_to_R, rot_x, rotvec_to_R
+from landsim.sensing.imu import ICM_20602, Imu
+from landsim.sensing.baro import MS5611, Baro
+from landsim.sensing.gnss import UBLOX_NEO_M8N, Gnss
+from landsim.sensing.delivery import DeliveryQueue
+from landsim.vision.fix import VisionFix, vision_fix_from_pose
+from landsim.nav.evaluation import FixRecord
 
-__all__ = ["NavigationConfig", "Navigator", "FixRecord"]
+__all__ = [
+    "NavigationConfig",
+    "Navigator",
+]
 
 
 @dataclass(frozen=True)
@@ -69,30 +77,6 @@ class NavigationConfig:
     min_markers: int = 6
 
 
-@dataclass(frozen=True)
-class FixRecord:
-    """One vision fix with the truth and the fused estimate at its time (for reports)."""
-
-    t_s: float  #: when the image was taken
-    truth_euler_rad: tuple[float, float, float]  #: (yaw, pitch, roll) when the image was taken
-    vision_euler_rad: tuple[float, float, float]
-    truth_now_euler_rad: tuple[float, float, float]  #: at delivery, when the estimates are read
-    fused_euler_rad: tuple[float, float, float]
-    dead_reckoning_euler_rad: tuple[float, float, float]
-    vision_att_err_A_rad: np.ndarray  #: (3,) body-frame error of the fix
-    fused_att_err_A_rad: np.ndarray
-    fused_att_cov_A: np.ndarray  #: (3, 3) filter covariance of the attitude error
-    truth_pos_W_m: np.ndarray
-    vision_pos_W_m: np.ndarray
-    truth_now_pos_W_m: np.ndarray
-    fused_pos_W_m: np.ndarray
-    fused_cov: np.ndarray = field(repr=False)  #: (15, 15)
-    fused_err: np.ndarray = field(repr=False)  #: (15,) error state (truth - estimate)
-    accepted: bool = True
-    n_markers: int = 0
-    fix: VisionFix | None = field(default=None, repr=False)  #: the measurement itself
-
-
 class Navigator:
     """Sensors + vision + filter for one episode (see the module docstring).
 
@@ -112,7 +96,7 @@ class Navigator:
         self, *, scenario, seed: int, target, gimbal, vision: str, gravity_mps2: float, config: NavigationConfig | None = None,
         earth_rate_W_radps=None,
     ):
-        from landsim.sim import make_rng  # (sim imports this module lazily)
+        from landsim.rng import make_rng  # (sim imports this module lazily)
 
         if vision not in ("render", "fast"):
             raise ValueError(f"vision = {vision!r}: use 'render' or 'fast'")
@@ -173,8 +157,6 @@ class Navigator:
             accel_bias_sigma_mps2=cfg.initial_accel_bias_sigma_mps2,
         )
         e = self._rng_init.standard_normal(15) * np.sqrt(np.diag(cov))
-        from landsim.vision.solver import rotvec_to_R
-
         R_true = euler_to_R(truth.yaw_rad, truth.pitch_rad, truth.roll_rad)
         # truth = estimate * Exp(dtheta)  =>  estimate = truth * Exp(-dtheta)
         R_est = R_true @ rotvec_to_R(-e[0:3])
@@ -287,7 +269,7 @@ class Navigator:
 
     def nav_state(self, truth):
         """The controller's view: the filter's estimate at ``truth.t_s``."""
-        from landsim.sim import NavState
+        from landsim.state import NavState
 
         est = self.filter.estimate()
         return NavState(
@@ -342,7 +324,7 @@ class Navigator:
     def _record_fix(self, fix: VisionFix, accepted: bool, truth_fix, truth_now) -> None:
         """The fix against the truth when the image was taken; the fused and
         dead-reckoning estimates against the truth now (the fix's delivery)."""
-        from landsim.estimation import error_state
+        from landsim.nav.evaluation import error_state
         from landsim.frames import R_to_euler
 
         if truth_fix is None:

@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from landsim.fileio import atomic_path, write_atomic
-from landsim.sim import Outcome, Simulation
+from landsim.sim import Simulation
 
 __all__ = ["FrameSaver", "summarise", "write_json", "write_atomic", "plot_approach", "format_summary"]
 
@@ -259,7 +257,7 @@ class FrameSaver:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from landsim.camera import project_points
+        from landsim.sensing.camera import project_points
 
         n = len(self.saved)
         cols = min(3, n)
@@ -301,7 +299,7 @@ def estimation_report(sim: Simulation) -> dict[str, Any] | None:
     nv = getattr(sim, "navigator", None)
     if nv is None:
         return None
-    from landsim.estimation import chi2_interval, nees
+    from landsim.nav.evaluation import chi2_interval, nees
     from landsim.frames import wrap_pi
 
     fixes = nv.fixes

@@ -70,8 +70,9 @@ killed outright, the temporary file keeps what had been sent (up to the last
 flush, at most :data:`FLUSH_S` of sim time old), without a footer: read it
 with ``RrdReader(path).stream()`` or ``rerun rrd verify --check-footers false``.
 
-:func:`replay` opens a recording in the viewer (native, or the web viewer
-served on 127.0.0.1); :func:`verify` runs ``rerun rrd verify``.
+The scene's conventions and the viewer layout are in :mod:`landsim.io.scene`,
+the image encoding in :mod:`landsim.io.encoder`; :mod:`landsim.io.replay`
+opens a recording in the viewer and verifies it.
 """
 
 from __future__ import annotations
@@ -79,14 +80,7 @@ from __future__ import annotations
 import atexit
 import math
 import os
-import queue
-import signal
-import socket
-import subprocess
-import sys
 import tempfile
-import threading
-import time
 import uuid
 from collections import deque
 from pathlib import Path
@@ -94,39 +88,26 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 
-from landsim.camera import project_points
-from landsim.camera_rig import CameraFrame
-from landsim.dynamics import Controls
+from landsim.sensing.camera import project_points
+from landsim.sensing.camera_rig import CameraFrame
+from landsim.world.dynamics import Controls
 from landsim.frames import R_to_euler, euler_to_R
 from landsim.scenario import Scenario
-from landsim.sim import Outcome, StepResult
+from landsim.state import Outcome, StepResult
 from landsim.target import Target, load_target
+from landsim.io.encoder import ImageEncoder
+from landsim.io.scene import BODY_TRIANGLES, BODY_VERTICES_A_M, CHASE_FOV_Y_DEG, CHASE_OFFSET_W_M, C_AIRCRAFT, C_DETECTION, C_ESTIMATE, C_PROJECTED, C_REPROJECTED, C_SIGMA, C_TRUTH, C_VISION, R_W_CHASE, default_blueprint
+from landsim.io.scene import AXES, TIMELINE
+from landsim.validate import is_int
+from landsim.frames import wrap_deg
 
-__all__ = [
-    "TIMELINE",
-    "LEVELS",
-    "TRACK_LOG_S",
-    "FLUSH_S",
-    "Recorder",
-    "default_blueprint",
-    "rerun_cli_path",
-    "verify",
-    "WebViewer",
-    "replay",
-]
+__all__ = ["FLUSH_S", "LEVELS", "TRACK_LOG_S", "TRACK_SAMPLE_S", "Recorder"]
 
-#: The timeline every temporal entity is logged on (durations, seconds).
-TIMELINE = "sim"
 #: Text-log levels Rerun knows, most severe first.
 LEVELS = ("CRITICAL", "ERROR", "WARN", "INFO", "DEBUG", "TRACE")
 #: Levels that also put a fault marker on the height series.
 _FAULT_LEVELS = ("CRITICAL", "ERROR", "WARN")
-#: Where the chase viewpoint sits relative to the aircraft's CG (W frame, m:
-#: behind, left, above), and its vertical field of view.
-CHASE_OFFSET_W_M = np.array([-7.0, -3.0, -2.0])
-CHASE_FOV_Y_DEG = 40.0
 #: Sim time between re-logs of the flown track (it is sampled every TRACK_SAMPLE_S).
 TRACK_LOG_S = 0.5
 TRACK_SAMPLE_S = 0.1
@@ -134,35 +115,10 @@ TRACK_SAMPLE_S = 0.1
 #: to Rerun as columns (one call per entity instead of one per value).
 FLUSH_S = 1.0
 
-_AXES = ("roll", "pitch", "yaw")
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
-# Colours (sRGB): truth light grey, vision orange, estimate cyan, sigma dim grey.
-_C_TRUTH = (220, 220, 220)
-_C_VISION = (255, 150, 30)
-_C_ESTIMATE = (40, 190, 255)
-_C_SIGMA = (130, 130, 130)
-_C_AIRCRAFT = (235, 90, 60)
-_C_DETECTION = (60, 230, 90)
-_C_PROJECTED = (255, 60, 60)
-_C_REPROJECTED = (40, 190, 255)
 
-# Skywalker X8 outline in the body frame A (x forward, y right, z down), metres:
-# a 2.12 m flying wing with winglets. Enough to see attitude, not a CAD model.
-_BODY_VERTICES_A_M = np.array(
-    [
-        [0.40, 0.0, 0.0],  # 0 nose
-        [-0.32, 1.06, 0.0],  # 1 right tip, trailing edge
-        [-0.18, 0.0, 0.0],  # 2 centre trailing-edge notch
-        [-0.32, -1.06, 0.0],  # 3 left tip
-        [-0.14, 1.02, 0.0],  # 4 right tip, leading edge
-        [-0.38, 1.06, -0.18],  # 5 right winglet top
-        [-0.14, -1.02, 0.0],  # 6 left tip, leading edge
-        [-0.38, -1.06, -0.18],  # 7 left winglet top
-    ]
-)
-_BODY_TRIANGLES = np.array([[0, 1, 2], [0, 2, 3], [4, 1, 5], [6, 3, 7]], dtype=np.uint32)
 
 
 def _finite(value: Any, what: str) -> float:
@@ -175,20 +131,13 @@ def _finite(value: Any, what: str) -> float:
     return v
 
 
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-
-def _wrap_deg(angle_deg: float) -> float:
-    """Angle in degrees wrapped to [-180, 180)."""
-    return (angle_deg + 180.0) % 360.0 - 180.0
 
 
 def _attitude_deg(obj: Any, what: str) -> tuple[float, float, float]:
     """(roll, pitch, yaw) in degrees of an object with ``roll_rad``, ``pitch_rad``
-    and ``yaw_rad`` (a NavState) or with ``R_WA`` (a landsim.vision_fix.VisionFix)."""
-    if all(hasattr(obj, f"{axis}_rad") for axis in _AXES):
-        return tuple(math.degrees(_finite(getattr(obj, f"{axis}_rad"), f"{what}.{axis}_rad")) for axis in _AXES)
+    and ``yaw_rad`` (a NavState) or with ``R_WA`` (a landsim.vision.fix.VisionFix)."""
+    if all(hasattr(obj, f"{axis}_rad") for axis in AXES):
+        return tuple(math.degrees(_finite(getattr(obj, f"{axis}_rad"), f"{what}.{axis}_rad")) for axis in AXES)
     if hasattr(obj, "R_WA"):
         R = np.asarray(obj.R_WA, dtype=float)
         if R.shape != (3, 3) or not np.all(np.isfinite(R)):
@@ -236,20 +185,10 @@ def _vision_of(vision: Any, t_step_s: float) -> list[tuple[float, tuple[float, f
     return out
 
 
-def _look_at_R_WC(p_eye_W: np.ndarray, p_target_W: np.ndarray) -> np.ndarray:
-    """R_WC of a camera (OpenCV axes: x right, y down, z forward) at ``p_eye_W``
-    looking at ``p_target_W``, with the image's down direction towards W's +z."""
-    z_C = p_target_W - p_eye_W
-    z_C = z_C / np.linalg.norm(z_C)
-    x_C = np.cross([0.0, 0.0, 1.0], z_C)
-    x_C = x_C / np.linalg.norm(x_C)
-    return np.column_stack([x_C, np.cross(z_C, x_C), z_C])
 
 
 _NO_UV = np.zeros((0, 2))
 
-#: The chase viewpoint keeps a fixed offset in W, so it always looks the same way.
-_R_W_CHASE = _look_at_R_WC(CHASE_OFFSET_W_M, np.zeros(3))
 
 
 def _marker_points(points: Iterable[Any] | None, what: str) -> tuple[np.ndarray, list[str]]:
@@ -267,7 +206,7 @@ def _marker_points(points: Iterable[Any] | None, what: str) -> tuple[np.ndarray,
             except (TypeError, ValueError):
                 raise ValueError(f"{what}[{k}] must be a (marker_id, uv) pair or have marker_id and uv_px, "
                                  f"got {item!r}") from None
-        if not _is_int(marker_id) or marker_id < 0:
+        if not is_int(marker_id) or marker_id < 0:
             raise ValueError(f"{what}[{k}]: marker_id must be a non-negative integer, got {marker_id!r}")
         xy = np.asarray(xy, dtype=float)
         if xy.shape != (2,) or not np.all(np.isfinite(xy)):
@@ -277,50 +216,6 @@ def _marker_points(points: Iterable[Any] | None, what: str) -> tuple[np.ndarray,
     return (np.array(uv).reshape(-1, 2), labels)
 
 
-def default_blueprint() -> rrb.Blueprint:
-    """The layout a recording opens with: an overview of the approach, a view
-    chasing the aircraft and the camera image on top; path, attitude, speed,
-    controls and camera panels and the event log below."""
-
-    def series(origin: str, name: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner="LeftTop"))
-
-    attitude = rrb.Tabs(
-        *(series(f"series/attitude/{a}", f"{a} [deg]") for a in _AXES),
-        *(series(f"series/attitude_error/{a}", f"{a} error [deg]") for a in _AXES),
-        name="attitude",
-    )
-    return rrb.Blueprint(
-        rrb.Vertical(
-            rrb.Horizontal(
-                rrb.Spatial3DView(
-                    origin="world",
-                    name="approach",
-                    eye_controls=rrb.EyeControls3D(position=[-110.0, 95.0, -40.0], look_target=[-20.0, 0.0, -3.0],
-                                                   eye_up=[0.0, 0.0, -1.0]),
-                ),
-                rrb.Spatial3DView(origin="world", name="chase",
-                                  eye_controls=rrb.EyeControls3D(tracking_entity="world/chase")),
-                rrb.Spatial2DView(origin="world/camera/image", name="camera"),
-            ),
-            rrb.Horizontal(
-                series("series/path", "height and deviations [m]"),
-                attitude,
-                rrb.Tabs(
-                    series("series/speed", "speed [m/s]"),
-                    series("series/controls", "controls"),
-                    series("series/camera", "camera"),
-                    series("series/vision", "vision"),
-                    name="speed, controls, camera",
-                ),
-                rrb.TextLogView(origin="events", name="events"),
-                column_shares=[3, 3, 3, 2],
-            ),
-            row_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline=TIMELINE, play_state="paused", state="collapsed"),
-        collapse_panels=True,
-    )
 
 
 def _ns(t_s: float) -> int:
@@ -356,61 +251,6 @@ class _Queued:
             v.clear()
 
 
-class _ImageEncoder:
-    """JPEG-encodes camera images and logs them on one background thread, so
-    that the encoding (OpenCV releases the GIL) overlaps the simulation.
-
-    Images wait in a short queue (``put`` blocks when it is full, which bounds
-    the memory held); each is logged at its own sim time. An error in the
-    thread is raised by the next ``put`` or by ``finish``.
-    """
-
-    QUEUE_LENGTH = 4
-
-    def __init__(self, rec: rr.RecordingStream, *, jpeg_quality: int | None):
-        self._rec = rec
-        self._quality = jpeg_quality
-        self._queue: queue.Queue = queue.Queue(maxsize=self.QUEUE_LENGTH)
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="landsim-record-images", daemon=True)
-        self._thread.start()
-
-    def put(self, t_s: float, image: np.ndarray) -> None:
-        self._raise_error()
-        self._queue.put((t_s, image))
-
-    def finish(self) -> None:
-        """Log every queued image, stop the thread; re-raise its error, if any."""
-        if self._thread.is_alive():
-            self._queue.put(None)
-            self._thread.join()
-        self._raise_error()
-
-    def _raise_error(self) -> None:
-        if self._error is not None:
-            error, self._error = self._error, None
-            raise RuntimeError(f"logging a camera image failed: {type(error).__name__}: {error}") from error
-
-    def _run(self) -> None:
-        import cv2
-
-        while (item := self._queue.get()) is not None:
-            if self._error is not None:
-                continue  # drain after a failure
-            t_s, image = item
-            try:
-                self._rec.set_time(TIMELINE, duration=t_s)  # this thread's own time context
-                if self._quality is None:
-                    self._rec.log("world/camera/image", rr.Image(image, color_model="RGB"))
-                    continue
-                ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR),
-                                        [cv2.IMWRITE_JPEG_QUALITY, self._quality])
-                if not ok:
-                    raise RuntimeError("OpenCV could not encode the image as JPEG")
-                self._rec.log("world/camera/image", rr.EncodedImage(contents=jpeg.tobytes(), media_type="image/jpeg"))
-            except BaseException as exc:  # reported to the main thread
-                self._error = exc
-        self._rec.flush()
 
 
 class Recorder:
@@ -463,9 +303,9 @@ class Recorder:
             raise ValueError(f"app_id must be a non-empty string, got {app_id!r}")
         if recording_name is not None and (not isinstance(recording_name, str) or not recording_name.strip()):
             raise ValueError(f"recording_name must be a non-empty string or None, got {recording_name!r}")
-        if jpeg_quality is not None and (not _is_int(jpeg_quality) or not 1 <= jpeg_quality <= 100):
+        if jpeg_quality is not None and (not is_int(jpeg_quality) or not 1 <= jpeg_quality <= 100):
             raise ValueError(f"jpeg_quality must be an integer in 1..100 or None, got {jpeg_quality!r}")
-        if not _is_int(image_every) or image_every < 1:
+        if not is_int(image_every) or image_every < 1:
             raise ValueError(f"image_every must be a positive integer, got {image_every!r}")
         self.path = path
         self.scenario = scenario
@@ -492,7 +332,7 @@ class Recorder:
         self._next_track_log = 0.0
         self._truth_deg: deque[tuple[float, tuple[float, float, float]]] = deque(maxlen=256)
         self._queued: dict[str, _Queued] = {}
-        self._encoder: _ImageEncoder | None = None
+        self._encoder: ImageEncoder | None = None
         self._next_flush = FLUSH_S
         self._closed = False
 
@@ -592,10 +432,10 @@ class Recorder:
                         radii=0.25 * tgt.marker_radius_m, show_labels=False),
             static=True,
         )
-        for entity, colour in (("world/aircraft/body", _C_AIRCRAFT), ("world/estimate/body", _C_ESTIMATE)):
+        for entity, colour in (("world/aircraft/body", C_AIRCRAFT), ("world/estimate/body", C_ESTIMATE)):
             rec.log(
                 entity,
-                rr.Mesh3D(vertex_positions=_BODY_VERTICES_A_M, triangle_indices=_BODY_TRIANGLES,
+                rr.Mesh3D(vertex_positions=BODY_VERTICES_A_M, triangle_indices=BODY_TRIANGLES,
                           albedo_factor=colour, face_rendering="DoubleSided"),
                 static=True,
             )
@@ -605,9 +445,9 @@ class Recorder:
         rec.log("world/camera/image", rr.Pinhole.from_fields(color=(255, 220, 0)), static=True)
         chase_f_px = 450.0 / math.tan(math.radians(CHASE_FOV_Y_DEG) / 2.0)  # a 1600 x 900 view
         # styles of the 2D points (their positions and labels are logged per frame)
-        for entity, colour, radius_pt, show in (("detections", _C_DETECTION, 4.0, True),
-                                                ("projected", _C_PROJECTED, 2.0, False),
-                                                ("reprojected", _C_REPROJECTED, 2.5, False)):
+        for entity, colour, radius_pt, show in (("detections", C_DETECTION, 4.0, True),
+                                                ("projected", C_PROJECTED, 2.0, False),
+                                                ("reprojected", C_REPROJECTED, 2.5, False)):
             rec.log(f"world/camera/image/{entity}", rr.Points2D.from_fields(
                 colors=[colour], radii=[rr.Radius.ui_points(radius_pt)], show_labels=show), static=True)
         rec.log("world/chase", rr.Pinhole(focal_length=chase_f_px, width=1600, height=900,
@@ -620,13 +460,13 @@ class Recorder:
             rec.log(entity, rr.SeriesPoints(names=[name], colors=[color], markers=[marker], marker_sizes=[size]),
                     static=True)
 
-        for a in _AXES:
-            lines(f"series/attitude/{a}/truth", [f"{a} truth"], [_C_TRUTH])
-            points(f"series/attitude/{a}/vision", f"{a} vision", _C_VISION, "circle", 2.5)
-            lines(f"series/attitude/{a}/estimate", [f"{a} estimate"], [_C_ESTIMATE])
-            points(f"series/attitude_error/{a}/vision", f"{a} vision - truth", _C_VISION, "circle", 2.5)
-            lines(f"series/attitude_error/{a}/estimate", [f"{a} estimate - truth"], [_C_ESTIMATE])
-            lines(f"series/attitude_error/{a}/sigma", ["+1 sigma", "-1 sigma"], [_C_SIGMA, _C_SIGMA])
+        for a in AXES:
+            lines(f"series/attitude/{a}/truth", [f"{a} truth"], [C_TRUTH])
+            points(f"series/attitude/{a}/vision", f"{a} vision", C_VISION, "circle", 2.5)
+            lines(f"series/attitude/{a}/estimate", [f"{a} estimate"], [C_ESTIMATE])
+            points(f"series/attitude_error/{a}/vision", f"{a} vision - truth", C_VISION, "circle", 2.5)
+            lines(f"series/attitude_error/{a}/estimate", [f"{a} estimate - truth"], [C_ESTIMATE])
+            lines(f"series/attitude_error/{a}/sigma", ["+1 sigma", "-1 sigma"], [C_SIGMA, C_SIGMA])
         lines("series/path/height", ["CG height"], [(80, 160, 255)])
         lines("series/path/deviation", ["above glide path", "right of centre line"], [(255, 170, 60), (200, 90, 255)])
         points("series/path/touchdown", "touchdown", (60, 230, 90), "diamond", 6.0)
@@ -637,7 +477,7 @@ class Recorder:
               [(80, 160, 255), (255, 170, 60), (200, 90, 255), (90, 220, 120)])
         lines("series/camera/focal_mm", ["focal length [mm]"], [(80, 160, 255)])
         lines("series/camera/gimbal_deg", ["pan [deg]", "tilt [deg]"], [(255, 170, 60), (200, 90, 255)])
-        points("series/vision/markers", "markers detected", _C_DETECTION, "circle", 2.5)
+        points("series/vision/markers", "markers detected", C_DETECTION, "circle", 2.5)
         rec.log("scenario", rr.TextDocument(_scenario_markdown(sc), media_type="text/markdown"), static=True)
 
     # --------------------------------------------------------------- API
@@ -715,7 +555,7 @@ class Recorder:
                 default: the estimate's ``attitude_sigma_rad`` if it has one
                 that is not all zeros (a NavState from the filter).
             vision: a vision fix delivered at this step, or a list of them: an
-                object with ``R_WA`` (a landsim.vision_fix.VisionFix) or with
+                object with ``R_WA`` (a landsim.vision.fix.VisionFix) or with
                 ``roll_rad``, ``pitch_rad``, ``yaw_rad``; its ``t_s`` (default:
                 the step's) is when the image was taken -- the fix is logged at
                 that time and its error taken against the truth of that time.
@@ -725,7 +565,7 @@ class Recorder:
         if not isinstance(result, StepResult):
             raise ValueError(f"result must be a landsim.sim.StepResult, got {type(result).__name__}")
         if not isinstance(controls, Controls):
-            raise ValueError(f"controls must be a landsim.dynamics.Controls, got {type(controls).__name__}")
+            raise ValueError(f"controls must be a landsim.world.dynamics.Controls, got {type(controls).__name__}")
         if result.frame is None and (detections is not None or reprojected is not None):
             raise ValueError("detections / reprojected given for a step without a camera frame")
         t_s = _finite(result.truth.t_s, "result.truth.t_s")
@@ -755,8 +595,8 @@ class Recorder:
         self._truth_deg.append((t_s, (roll, pitch, yaw)))
         q = self._queue
         q("world/aircraft", t_s, rr.Transform3D, translation=pos, mat3x3=euler_to_R(s.yaw_rad, s.pitch_rad, s.roll_rad))
-        q("world/chase", t_s, rr.Transform3D, translation=pos + CHASE_OFFSET_W_M, mat3x3=_R_W_CHASE)
-        for axis, value in zip(_AXES, (roll, pitch, yaw)):
+        q("world/chase", t_s, rr.Transform3D, translation=pos + CHASE_OFFSET_W_M, mat3x3=R_W_CHASE)
+        for axis, value in zip(AXES, (roll, pitch, yaw)):
             q(f"series/attitude/{axis}/truth", t_s, rr.Scalars, scalars=value)
         height = -float(pos[2])
         self._height_m = height
@@ -772,7 +612,7 @@ class Recorder:
             self._track.append(pos.copy())
             self._next_track_sample = t_s + TRACK_SAMPLE_S
         if t_s >= self._next_track_log or result.done:
-            rec.log("world/track", rr.LineStrips3D([np.vstack([*self._track, pos])], colors=_C_AIRCRAFT,
+            rec.log("world/track", rr.LineStrips3D([np.vstack([*self._track, pos])], colors=C_AIRCRAFT,
                                                    radii=0.015))
             self._next_track_log = t_s + TRACK_LOG_S
         if self._airborne and s.on_ground:
@@ -797,20 +637,20 @@ class Recorder:
         q("world/estimate", t_s, rr.Transform3D, translation=pos_W_m,
           mat3x3=euler_to_R(math.radians(est_deg[2]), math.radians(est_deg[1]), math.radians(est_deg[0])))
         truth = self._truth_deg[-1][1]
-        for k, axis in enumerate(_AXES):
+        for k, axis in enumerate(AXES):
             q(f"series/attitude/{axis}/estimate", t_s, rr.Scalars, scalars=est_deg[k])
-            q(f"series/attitude_error/{axis}/estimate", t_s, rr.Scalars, scalars=_wrap_deg(est_deg[k] - truth[k]))
+            q(f"series/attitude_error/{axis}/estimate", t_s, rr.Scalars, scalars=wrap_deg(est_deg[k] - truth[k]))
             if sigma_deg is not None:
                 q(f"series/attitude_error/{axis}/sigma", t_s, rr.Scalars, scalars=(sigma_deg[k], -sigma_deg[k]))
 
     def _log_vision(self, t_fix: float, fix_deg: tuple[float, float, float]) -> None:
         # the error is against the truth when the image was taken: the newest logged state at or before t_fix
         truth = next((att for t, att in reversed(self._truth_deg) if t <= t_fix + 1e-9), None)
-        for k, axis in enumerate(_AXES):
+        for k, axis in enumerate(AXES):
             self._queue(f"series/attitude/{axis}/vision", t_fix, rr.Scalars, scalars=fix_deg[k])
             if truth is not None:
                 self._queue(f"series/attitude_error/{axis}/vision", t_fix, rr.Scalars,
-                            scalars=_wrap_deg(fix_deg[k] - truth[k]))
+                            scalars=wrap_deg(fix_deg[k] - truth[k]))
 
     def log_frame(
         self,
@@ -827,14 +667,14 @@ class Recorder:
         not logged again; only the detections and reprojections given now are.
 
         Args:
-            frame: a :class:`landsim.camera_rig.CameraFrame`.
+            frame: a :class:`landsim.sensing.camera_rig.CameraFrame`.
             detections: detected markers, ``(marker_id, uv_px)`` pairs or
                 objects with ``marker_id`` and ``uv_px`` (landsim.vision.detect.Detection).
             reprojected: marker centres reprojected with the solver's pose, same form.
         """
         self._check_open()
         if not isinstance(frame, CameraFrame):
-            raise ValueError(f"frame must be a landsim.camera_rig.CameraFrame, got {type(frame).__name__}")
+            raise ValueError(f"frame must be a landsim.sensing.camera_rig.CameraFrame, got {type(frame).__name__}")
         det_uv, det_ids = _marker_points(detections, "detections")
         rep_uv, rep_ids = _marker_points(reprojected, "reprojected")
         t_s = _finite(frame.t_s, "frame.t_s")
@@ -885,7 +725,7 @@ class Recorder:
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"frame.image must be an (H, W, 3) uint8 RGB array, got {image.shape} {image.dtype}")
         if self._encoder is None:
-            self._encoder = _ImageEncoder(self._rec, jpeg_quality=self.jpeg_quality)
+            self._encoder = ImageEncoder(self._rec, jpeg_quality=self.jpeg_quality)
         self._encoder.put(t_s, image)
 
     def log_event(self, t_s: float, text: str, level: str = "INFO") -> None:
@@ -910,7 +750,7 @@ class Recorder:
 
     def close(self, summary: dict | None = None) -> Path:
         """Finish the recording: log ``summary`` (the run summary of
-        :func:`landsim.report.summarise`) as an event and a document, log the
+        :func:`landsim.io.report.summarise`) as an event and a document, log the
         images still queued, send everything, write the footer and rename the
         file to :attr:`path`. Safe to call twice (the second call does nothing).
 
@@ -976,176 +816,19 @@ def _summary_markdown(summary: dict) -> str:
 # ------------------------------------------------------------------ viewer
 
 
-def rerun_cli_path() -> Path:
-    """The ``rerun`` executable bundled with the installed rerun-sdk (or
-    ``$RERUN_CLI_PATH``), as ``python -m rerun_cli`` finds it."""
-    env = os.environ.get("RERUN_CLI_PATH")
-    if env:
-        path = Path(env)
-    else:
-        import rerun_cli
-
-        path = Path(rerun_cli.__file__).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
-    if not path.is_file():
-        raise RuntimeError(f"the rerun viewer executable is missing at {path}: reinstall rerun-sdk")
-    return path
 
 
-def _cli_env() -> dict[str, str]:
-    """Environment for the rerun executable, as ``rr.spawn`` sets it (an app
-    started by the SDK: no first-run analytics prompt)."""
-    return dict(os.environ, RERUN_APP_ONLY="true")
 
 
-def _existing_rrd(path: str | os.PathLike) -> Path:
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"no recording at {str(path)!r}")
-    return path
 
 
-def verify(path: str | os.PathLike) -> str:
-    """Run ``rerun rrd verify`` on a recording; returns its report.
-
-    Raises:
-        ValueError: no such file.
-        RuntimeError: the installed Rerun cannot load the recording.
-    """
-    path = _existing_rrd(path)
-    proc = subprocess.run([str(rerun_cli_path()), "rrd", "verify", str(path)], capture_output=True, text=True,
-                          timeout=300, env=_cli_env())
-    report = (proc.stdout + proc.stderr).strip()
-    if proc.returncode != 0:
-        raise RuntimeError(f"rerun rrd verify {path} failed (exit {proc.returncode}):\n{report}")
-    return report
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
-def _port(value: int | None, what: str) -> int:
-    if value is None:
-        return _free_port()
-    if not _is_int(value) or not 1 <= value <= 65535:
-        raise ValueError(f"{what} must be a port number in 1..65535 or None, got {value!r}")
-    return int(value)
 
 
-class WebViewer:
-    """The Rerun web viewer serving a recording on 127.0.0.1 (a ``rerun
-    --serve-web`` process): open :attr:`url` in a browser. Stop it with
-    :meth:`close` or use it as a context manager.
-
-    Args:
-        path: the ``.rrd`` file.
-        port: HTTP port of the web viewer (default: a free one).
-        grpc_port: port of the gRPC server the page reads the data from (default: a free one).
-        timeout_s: how long to wait for the viewer to come up.
-
-    Raises:
-        ValueError: no such file, bad port.
-        RuntimeError: the viewer did not start.
-    """
-
-    def __init__(self, path: str | os.PathLike, *, port: int | None = None, grpc_port: int | None = None,
-                 timeout_s: float = 30.0):
-        self.path = _existing_rrd(path)
-        self.port = _port(port, "port")
-        self.grpc_port = _port(grpc_port, "grpc_port")
-        if self.grpc_port == self.port:
-            raise ValueError(f"port and grpc_port must differ, both are {self.port}")
-        cmd = [
-            str(rerun_cli_path()), "--serve-web", "--bind", "127.0.0.1",
-            "--web-viewer-port", str(self.port), "--port", str(self.grpc_port), str(self.path),
-        ]
-        # its log goes to a file (a pipe nobody reads could fill up and stall it)
-        self._log = tempfile.TemporaryFile(mode="w+", prefix="landsim-rerun-web-")
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
-                                      start_new_session=True, env=_cli_env())
-        self.grpc_url = f"rerun+http://127.0.0.1:{self.grpc_port}/proxy"
-        #: the page to open: the web viewer, connected to the recording's server
-        self.url = f"http://127.0.0.1:{self.port}/?url={self.grpc_url.replace('+', '%2B')}"
-        deadline = time.monotonic() + timeout_s
-        while not (_listening(self.port) and _listening(self.grpc_port)):
-            if self._proc.poll() is not None:
-                self._log.seek(0)
-                out = self._log.read().strip()
-                self._log.close()
-                raise RuntimeError(f"the Rerun web viewer exited (status {self._proc.returncode}):\n{out}")
-            if time.monotonic() > deadline:
-                self.close()
-                raise RuntimeError(f"the Rerun web viewer did not start within {timeout_s:g} s")
-            time.sleep(0.1)
-
-    def wait(self) -> int:
-        """Block until the viewer process ends; returns its exit status."""
-        return self._proc.wait()
-
-    def close(self) -> None:
-        """Stop the viewer process (and only it)."""
-        if self._proc.poll() is None:
-            self._proc.send_signal(signal.SIGINT)
-            try:
-                self._proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait()
-        self._log.close()
-
-    def __enter__(self) -> "WebViewer":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
-def _listening(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.settimeout(0.2)
-        return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-def replay(path: str | os.PathLike, *, web: bool = False, port: int | None = None, block: bool = True) -> str:
-    """Open a recording in the Rerun viewer.
-
-    Native (``web=False``): starts the viewer bundled with rerun-sdk on the
-    file (it needs a display); with ``block`` waits until its window is
-    closed. Web (``web=True``): serves the web viewer on 127.0.0.1 (``port``:
-    its HTTP port, default a free one), prints its address and, with
-    ``block``, serves until Ctrl-C.
-
-    Returns:
-        the web viewer's URL (web), or the recording's path (native).
-
-    Raises:
-        ValueError: no such file, bad port, a port for the native viewer.
-        RuntimeError: the viewer failed to start or exited with an error.
-    """
-    path = _existing_rrd(path)
-    if not web:
-        if port is not None:
-            raise ValueError("port is for the web viewer (web=True)")
-        cmd = [str(rerun_cli_path()), str(path)]
-        if not block:
-            subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True, env=_cli_env())
-            return str(path)
-        status = subprocess.call(cmd, env=_cli_env())
-        if status != 0:
-            raise RuntimeError(f"the Rerun viewer exited with status {status}")
-        return str(path)
-    viewer = WebViewer(path, port=port)
-    print(f"Rerun web viewer for {path}: {viewer.url}", flush=True)
-    if not block:
-        atexit.register(viewer.close)
-        return viewer.url
-    print("serving on 127.0.0.1 only; press Ctrl-C to stop", flush=True)
-    try:
-        viewer.wait()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        viewer.close()
-    return viewer.url

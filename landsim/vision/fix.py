@@ -24,14 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landsim.frames import R_to_euler
+from landsim.frames import R_to_euler, skew
 
 __all__ = ["VisionFix", "vision_fix_from_pose"]
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 @dataclass(frozen=True)
@@ -80,7 +75,7 @@ def vision_fix_from_pose(
     # [e_A; dc] = J [d; dt],  J = [[-R_CA^T, 0], [-R_CW^T [t]x, -R_CW^T]]
     J = np.zeros((6, 6))
     J[:3, :3] = -R_CA.T
-    J[3:, :3] = -R_CW.T @ _skew(t_CW)
+    J[3:, :3] = -R_CW.T @ skew(t_CW)
     J[3:, 3:] = -R_CW.T
     cov6 = J @ cov7[:6, :6] @ J.T
     cov6[:3, :3] += np.eye(3) * encoder_sigma_rad**2

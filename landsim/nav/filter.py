@@ -95,8 +95,8 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy.special import chdtri
 
-from landsim.frames import R_to_euler, R_to_quat, cross3, quat_to_R
-from landsim.sensors import ICM_20602, ImuSample, ImuSpec
+from landsim.frames import R_to_euler, R_to_quat, cross3, quat_exp, quat_log, quat_multiply, quat_to_R, skew
+from landsim.sensing.imu import ICM_20602, ImuSample, ImuSpec
 
 __all__ = [
     "GRAVITY_W_MPS2",
@@ -107,10 +107,6 @@ __all__ = [
     "GateCounts",
     "NavFilter",
     "initial_covariance",
-    "attitude_error_A",
-    "error_state",
-    "nees",
-    "chi2_interval",
     "euler_jacobian",
 ]
 
@@ -133,59 +129,6 @@ _FRAMES = ("A", "W")
 # --------------------------------------------------------------------------
 # small rotation helpers (quaternions (w, x, y, z))
 # --------------------------------------------------------------------------
-def _skew(v) -> np.ndarray:
-    """[v]x, (3, 3): ``[v]x @ u = v x u``."""
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
-def _quat_exp(rotvec) -> tuple[float, float, float, float]:
-    """Quaternion of the rotation vector ``rotvec`` (rad), as 4 floats."""
-    x, y, z = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
-    n2 = x * x + y * y + z * z
-    if n2 > 1e-16:
-        n = math.sqrt(n2)
-        s = math.sin(0.5 * n) / n
-        return math.cos(0.5 * n), s * x, s * y, s * z
-    return 1.0 - n2 / 8.0, 0.5 * x, 0.5 * y, 0.5 * z  # Taylor, exact to O(n^3)
-
-
-def _quat_mul(p, q) -> tuple[float, float, float, float]:
-    """Hamilton product ``p * q`` as 4 floats (same as :func:`landsim.frames.quat_multiply`)."""
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return (
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    )
-
-
-def _quat_log(q) -> np.ndarray:
-    """Rotation vector (3,) of a unit quaternion, angle in [0, pi]."""
-    w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
-    if w < 0.0:  # q and -q are the same rotation; take the short way
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    if s < 1e-12:
-        return np.array([2.0 * x, 2.0 * y, 2.0 * z])
-    k = 2.0 * math.atan2(s, w) / s
-    return np.array([k * x, k * y, k * z])
-
-
-def _R_of(q) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion given as 4 floats (no normalisation)."""
-    w, x, y, z = q
-    return np.array(
-        [
-            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
-        ]
-    )
-
-
 def _as_quat(R_WA=None, quat_WA=None, name: str = "attitude") -> np.ndarray:
     if (R_WA is None) == (quat_WA is None):
         raise ValueError(f"give exactly one of R_WA or quat_WA for the {name}")
@@ -268,7 +211,7 @@ def _sigmas(value, name: str) -> np.ndarray:
 class FilterConfig:
     """Noise model and bookkeeping of :class:`NavFilter`.
 
-    The IMU densities are those of the :class:`~landsim.sensors.ImuSpec`
+    The IMU densities are those of the :class:`~landsim.sensing.imu.ImuSpec`
     (white noise ``N``, bias random walk ``K``); the discrete process noise
     per step ``dt`` is ``Q = diag(N_g^2 dt I3, N_a^2 dt I3, 0, K_g^2 dt I3,
     K_a^2 dt I3)`` (first order). The defaults are :data:`ICM_20602`'s.
@@ -299,17 +242,17 @@ class FilterConfig:
     #: False: samples are instantaneous values, integrated by the trapezoid of
     #: consecutive samples. True: each sample is the mean over the interval
     #: that ends at its time stamp (delta-angle / delta-velocity outputs, or
-    #: the IMU of landsim.navigation, matched to JSBSim's kinematics) and is
+    #: the IMU of landsim.nav.navigator, matched to JSBSim's kinematics) and is
     #: integrated alone over that interval.
     imu_interval_means: bool = False
-    #: magnitude of gravity (m/s^2, down in W); landsim.navigation sets it to the
+    #: magnitude of gravity (m/s^2, down in W); landsim.nav.navigator sets it to the
     #: normal gravity of JSBSim's earth at the runway (9.780 at the equator)
     gravity_mps2: float = 9.80665
     #: the earth's rotation vector in W (rad/s). W turns with the earth, so the
     #: velocity equation has the Coriolis term -2 omega x v (0.002 m/s^2 at
     #: 15 m/s, otherwise absorbed into the accelerometer bias estimate). The
     #: gyro needs no correction: landsim's IMU senses the body rate relative
-    #: to the earth (JSBSim's p, q, r). landsim.navigation sets it from the
+    #: to the earth (JSBSim's p, q, r). landsim.nav.navigator sets it from the
     #: runway's latitude and heading; zero = W treated as inertial.
     earth_rate_W_radps: tuple = (0.0, 0.0, 0.0)
 
@@ -454,56 +397,6 @@ def euler_jacobian(yaw_rad: float, pitch_rad: float, roll_rad: float) -> np.ndar
     sr, cr = math.sin(roll_rad), math.cos(roll_rad)
     cp, tp = math.cos(pitch_rad), math.tan(pitch_rad)
     return np.array([[1.0, sr * tp, cr * tp], [0.0, cr, -sr], [0.0, sr / cp, cr / cp]])
-
-
-def attitude_error_A(R_WA_est, R_WA_true) -> np.ndarray:
-    """(3,) body-frame rotation error ``dtheta_A = Log(R_est^T R_true)`` (rad), the filter's convention."""
-    return _quat_log(R_to_quat(np.asarray(R_WA_est, dtype=float).T @ np.asarray(R_WA_true, dtype=float)))
-
-
-def error_state(est: NavEstimate, *, R_WA_true, vel_W_mps, pos_W_m, gyro_bias_A_radps, accel_bias_A_mps2) -> np.ndarray:
-    """(15,) true minus estimated state in the filter's error convention (for NEES against ``est.cov``)."""
-    return np.concatenate(
-        [
-            attitude_error_A(est.R_WA, R_WA_true),
-            _vec(vel_W_mps, 3, "vel_W_mps") - est.vel_W_mps,
-            _vec(pos_W_m, 3, "pos_W_m") - est.pos_W_m,
-            _vec(gyro_bias_A_radps, 3, "gyro_bias_A_radps") - est.gyro_bias_A_radps,
-            _vec(accel_bias_A_mps2, 3, "accel_bias_A_mps2") - est.accel_bias_A_mps2,
-        ]
-    )
-
-
-def nees(error, cov) -> float:
-    """Normalised estimation error squared ``e^T P^-1 e`` of an (n,) error and its (n, n) covariance.
-
-    Also the NIS of an innovation and its covariance S.
-    """
-    e = np.asarray(error, dtype=float)
-    P = np.asarray(cov, dtype=float)
-    if e.ndim != 1 or P.shape != (e.size, e.size):
-        raise ValueError(f"error must be (n,) and cov (n, n), got {e.shape} and {P.shape}")
-    return float(e @ np.linalg.solve(P, e))
-
-
-def chi2_interval(dof: int, *, n_samples: int = 1, probability: float = 0.95) -> tuple[float, float]:
-    """Two-sided ``probability`` interval of the MEAN of ``n_samples`` independent chi-square(dof) values.
-
-    For a consistent filter the NEES (dof = state dimension) averaged over
-    ``n_samples`` independent runs, or the NIS averaged over ``n_samples``
-    updates (innovations are white), falls inside it with that probability:
-    ``[chi2.ppf(a/2, n dof), chi2.ppf(1 - a/2, n dof)] / n``.
-    """
-    if isinstance(dof, bool) or not isinstance(dof, (int, np.integer)) or dof < 1:
-        raise ValueError(f"dof must be a positive integer, got {dof!r}")
-    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
-        raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
-    if not (isinstance(probability, float) and 0.0 < probability < 1.0):
-        raise ValueError(f"probability must be a float in (0, 1), got {probability!r}")
-    k = int(dof) * int(n_samples)
-    a = 0.5 * (1.0 - probability)
-    # chdtri(k, p) = x with P(chi2_k > x) = p
-    return float(chdtri(k, 1.0 - a)) / n_samples, float(chdtri(k, a)) / n_samples
 
 
 # --------------------------------------------------------------------------
@@ -696,7 +589,7 @@ class NavFilter:
     def _restore(self, slot: int) -> None:
         """Nominal state and covariance back to the prior stored at ``slot``."""
         self._x[:] = self._h_x[slot]
-        self._R = _R_of(self._q.tolist())
+        self._R = quat_to_R(self._q.tolist(), normalise=False)
         self.kf.x = np.zeros(15)
         self.kf.P = self._h_P[slot].copy()
 
@@ -772,7 +665,7 @@ class NavFilter:
         # F: d(dtheta)/d(db_g) = -I dt ; d(dp)/d(dv) = I dt ; d(dv)/d(dv) = I - 2 [omega_ie]x dt (Coriolis)
         self._F[_TH, _BG] = -dt * self._I3
         self._F[_P, _V] = dt * self._I3
-        self._F[_V, _V] = self._I3 - 2.0 * dt * _skew(self._w_ie_W)
+        self._F[_V, _V] = self._I3 - 2.0 * dt * skew(self._w_ie_W)
         Q = self._Q
         # Q = diag(N_g^2 dt I, N_a^2 dt I, 0, K_g^2 dt I, K_a^2 dt I)
         Q[_TH, _TH] = c.gyro_noise_density_radps_per_sqrt_hz**2 * dt * self._I3
@@ -797,11 +690,11 @@ class NavFilter:
         f1 = accel1 - ba
         R0 = self._R
         # q <- q * Exp(omega dt)
-        q = _quat_mul(self._q.tolist(), _quat_exp(omega * dt))
+        q = quat_multiply(self._q.tolist(), quat_exp(omega * dt))
         n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         q = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
         self._q[:] = q
-        R1 = _R_of(q)
+        R1 = quat_to_R(q, normalise=False)
         self._R = R1
         # a_W = (R0 f0 + R1 f1) / 2 + g  [- 2 omega_ie x v: Coriolis, W turns with the earth]
         a_W = 0.5 * (R0 @ f0 + R1 @ f1) + self._g_W
@@ -821,7 +714,7 @@ class NavFilter:
         F[1, 0], F[1, 2] = -wz, wx
         F[2, 0], F[2, 1] = wy, -wx
         # F[v, th] = -R [f]x dt, f = (f0 + f1) / 2
-        F[_V, _TH] = (R1 @ _skew(0.5 * (f0 + f1))) * -dt
+        F[_V, _TH] = (R1 @ skew(0.5 * (f0 + f1))) * -dt
         # F[v, ba] = -R dt
         F[_V, _BA] = R1 * -dt
         # filterpy: x = F x (x = 0 stays 0) ; P = F P F^T + Q
@@ -879,7 +772,7 @@ class NavFilter:
                 payload = (q_meas, cov, "A")
             # z = Log(q_nom^-1 * q_meas)   (body-frame rotation from nominal to measured)
             qn = self._q.tolist()
-            z = _quat_log(_quat_mul((qn[0], -qn[1], -qn[2], -qn[3]), q_meas))
+            z = quat_log(quat_multiply((qn[0], -qn[1], -qn[2], -qn[3]), q_meas))
             return z, H, cov, payload
         if kind == "position":
             p_meas, cov = payload
@@ -902,7 +795,7 @@ class NavFilter:
             cov = T @ cov @ T.T
             payload = (q_meas, p_meas, cov, "A")
         qn = self._q.tolist()
-        z = np.concatenate([_quat_log(_quat_mul((qn[0], -qn[1], -qn[2], -qn[3]), q_meas)), p_meas - self._p])
+        z = np.concatenate([quat_log(quat_multiply((qn[0], -qn[1], -qn[2], -qn[3]), q_meas)), p_meas - self._p])
         return z, H, cov, payload
 
     def _apply(self, kind: str, payload: tuple, *, gate: bool, recover: bool = False):
@@ -939,14 +832,14 @@ class NavFilter:
         dx = self.kf.x
         dth = dx[_TH]
         # q <- q * Exp(dtheta)   (R_true = R_nom Exp(dtheta): body-frame error)
-        q = _quat_mul(self._q.tolist(), _quat_exp(dth))
+        q = quat_multiply(self._q.tolist(), quat_exp(dth))
         n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         self._q[:] = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-        self._R = _R_of(self._q.tolist())
+        self._R = quat_to_R(self._q.tolist(), normalise=False)
         # v, p, b_g, b_a <- + dv, dp, db_g, db_a
         self._x[4:16] += dx[3:15]
         # P <- G P G^T, G = blockdiag(I - [dtheta / 2]x, I12)   (Sola 2017 eq. 287)
-        G = self._I3 - 0.5 * _skew(dth)
+        G = self._I3 - 0.5 * skew(dth)
         P = self.kf.P
         P[_TH, :] = G @ P[_TH, :]
         P[:, _TH] = P[:, _TH] @ G.T
@@ -1056,7 +949,7 @@ class NavFilter:
         q = np.array(self._q)
         if q[0] < 0.0:
             q = -q
-        R = _R_of(q.tolist())
+        R = quat_to_R(q.tolist(), normalise=False)
         yaw, pitch, roll = R_to_euler(R)
         P = np.array(self.kf.P)
         sig = np.sqrt(np.clip(np.diag(P), 0.0, None))

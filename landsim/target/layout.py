@@ -1,7 +1,7 @@
 """Coded targets: load their TOML definitions, draw their boards, print sheets.
 
 A target is a flat board lying on the target plane z_W = 0 carrying coded
-markers (:mod:`landsim.markers`) at known positions. Definitions live in
+markers (:mod:`landsim.target.markers`) at known positions. Definitions live in
 ``targets/<name>.toml`` (see ``targets/README.md`` for the schema); lengths in
 the files are millimetres (keys end in ``_mm``), in the code metres.
 
@@ -34,7 +34,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from landsim import markers
+from landsim.target import markers
 from landsim.fileio import atomic_path
 from landsim.paths import targets_dir
 

@@ -28,10 +28,12 @@ from typing import NamedTuple
 import jsbsim
 import numpy as np
 
+from landsim.clock import PHYSICS_DT_S
 from landsim.paths import aircraft_dir
+from landsim.world.geodesy import ORIGIN_LAT_RAD, ORIGIN_LON_RAD, R_MERIDIAN_M, R_NORMAL_M, R_NORMAL_EAST_M, earth_rate_W_radps, normal_gravity_mps2
+from landsim.world.wind import TurbulenceConfig
 
 __all__ = [
-    "normal_gravity_mps2",
     "TrimError",
     "Prop",
     "PROPS",
@@ -39,24 +41,16 @@ __all__ = [
     "TruthState",
     "Touchdown",
     "InitialCondition",
-    "TurbulenceConfig",
     "Dynamics",
-    "PHYSICS_DT_S",
+    "FT",
+    "SLUG",
+    "LBF",
 ]
 
-PHYSICS_DT_S = 1.0 / 120.0
 
 FT = 0.3048  # m per ft
 SLUG = 14.59390294  # kg per slug
 LBF = 4.4482216152605  # N per lbf
-
-# WGS84 ellipsoid (JSBSim's default earth), for latitude/longitude <-> metres.
-_A_WGS84_M = 6378137.0
-_E2_WGS84 = 6.69437999014e-3
-#: Geodetic position of the aim point (W origin): on the equator, where the
-#: local north/east scale factors are simplest. The site has no other meaning.
-ORIGIN_LAT_RAD = 0.0
-ORIGIN_LON_RAD = 0.0
 
 
 class TrimError(ValueError):
@@ -202,40 +196,6 @@ _TRIM_CHANNELS = (
 )
 
 
-def _radii_m(lat_rad: float) -> tuple[float, float]:
-    """Meridian and prime-vertical radii of curvature of WGS84 at ``lat_rad``."""
-    s2 = math.sin(lat_rad) ** 2
-    w = math.sqrt(1.0 - _E2_WGS84 * s2)
-    return _A_WGS84_M * (1.0 - _E2_WGS84) / w**3, _A_WGS84_M / w
-
-
-#: the earth's rotation rate (WGS84; JSBSim's FGInertial uses the same value), rad/s
-EARTH_RATE_RADPS = 7.292115e-5
-
-
-def earth_rate_W_radps(lat_rad: float, runway_heading_rad: float) -> np.ndarray:
-    """The earth's rotation vector (3,) in W (x along the runway's true heading,
-    y right, z down) at latitude ``lat_rad``: Omega (cos lat, 0, -sin lat) in
-    north-east-down, turned by the runway heading."""
-    n, d = EARTH_RATE_RADPS * math.cos(lat_rad), -EARTH_RATE_RADPS * math.sin(lat_rad)
-    c, s = math.cos(runway_heading_rad), math.sin(runway_heading_rad)
-    return np.array([n * c, -n * s, d])
-
-
-def normal_gravity_mps2(lat_rad: float, height_m: float) -> float:
-    """WGS84 normal gravity (Somigliana, with the earth's rotation) at a latitude
-    and height above the ellipsoid, with the free-air gradient 3.086e-6 /s^2.
-    What an earth-fixed accelerometer at rest reads, to ~1e-4 m/s^2 of JSBSim's
-    own gravity model (measured: 9.7801 m/s^2 at the W origin, 50 m up)."""
-    s2 = math.sin(lat_rad) ** 2
-    g0 = 9.7803253359 * (1.0 + 0.00193185265241 * s2) / math.sqrt(1.0 - _E2_WGS84 * s2)
-    return g0 - 3.086e-6 * height_m
-
-
-_R_MERIDIAN_M, _R_NORMAL_M = _radii_m(ORIGIN_LAT_RAD)
-_R_NORMAL_EAST_M = _R_NORMAL_M * math.cos(ORIGIN_LAT_RAD)  # metres per radian of longitude
-
-
 @dataclass(frozen=True)
 class Controls:
     """Normalised commands, the interface every controller and agent uses.
@@ -319,16 +279,6 @@ class InitialCondition:
     yaw_rad: float  #: heading relative to the runway axis
     airspeed_mps: float
     flight_path_rad: float  #: flight-path angle (negative: descending)
-
-
-@dataclass(frozen=True)
-class TurbulenceConfig:
-    """JSBSim turbulence settings (see landsim.scenario.Wind)."""
-
-    model: str = "none"
-    w20_mps: float = 0.0
-    severity: int = 3
-    seed: int = 0
 
 
 class Dynamics:
@@ -448,8 +398,8 @@ class Dynamics:
         fdm = self._fdm
         fdm["simulation/randomseed"] = int(turbulence.seed)
         north, east = self._W_to_ne(float(ic.pos_W_m[0]), float(ic.pos_W_m[1]))
-        fdm["ic/lat-geod-rad"] = ORIGIN_LAT_RAD + north / _R_MERIDIAN_M
-        fdm["ic/long-gc-rad"] = ORIGIN_LON_RAD + east / (_R_NORMAL_M * math.cos(ORIGIN_LAT_RAD))
+        fdm["ic/lat-geod-rad"] = ORIGIN_LAT_RAD + north / R_MERIDIAN_M
+        fdm["ic/long-gc-rad"] = ORIGIN_LON_RAD + east / (R_NORMAL_M * math.cos(ORIGIN_LAT_RAD))
         fdm["ic/terrain-elevation-ft"] = self.field_elevation_m / FT
         fdm["ic/h-agl-ft"] = -float(ic.pos_W_m[2]) / FT
         fdm["ic/psi-true-rad"] = self.runway_heading_rad + ic.yaw_rad
@@ -596,8 +546,8 @@ class Dynamics:
             n.get_double_value() * k for n, k in zip(self._read_nodes, self._to_si)
         ]
         c, s = self._c, self._s
-        north = (lat - ORIGIN_LAT_RAD) * _R_MERIDIAN_M
-        east = (lon - ORIGIN_LON_RAD) * _R_NORMAL_EAST_M
+        north = (lat - ORIGIN_LAT_RAD) * R_MERIDIAN_M
+        east = (lon - ORIGIN_LON_RAD) * R_NORMAL_EAST_M
         yaw = (psi - self.runway_heading_rad + math.pi) % (2.0 * math.pi) - math.pi
         wow = [node.get_double_value() > 0.5 for node in self._wow_nodes]
         inv_m = 1.0 / self._mass_kg if self._mass_kg > 0 else 0.0
