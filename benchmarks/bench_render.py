@@ -24,22 +24,16 @@ import time
 import numpy as np
 
 from landsim.sensing import camera as cam
-from landsim.frames import euler_to_R
 from landsim.sensing.render import Renderer, _delete_offscreen, gl_camera_pose
+from landsim.sensing.views import approach_view
 from landsim.target import load_target
 
 import pyrender  # noqa: E402  (landsim.sensing.render chose the EGL platform)
 
 
 def approach_pose(target, sensor: cam.SensorConfig, slant_m: float = 100.0):
-    glide = np.radians(5.0)
-    R_WA = euler_to_R(0.0, np.radians(-1.0), 0.0)
-    p_W = slant_m * np.array([-np.cos(glide), 0.0, -np.sin(glide)])
-    gimbal = cam.Gimbal()
-    pan, tilt = gimbal.angles_to_point(R_WA=R_WA, p_W_aircraft_m=p_W, p_W_point_m=target.centre_W_m)
-    pose = gimbal.config.camera_pose(R_WA=R_WA, p_W_aircraft_m=p_W, pan_rad=pan, tilt_rad=tilt)
-    focal_mm = cam.AutoZoom(lens=cam.ZoomLensConfig(), sensor=sensor).desired_focal_mm(outline_W_m=target.outline_W_m, pose=pose)
-    return pose, cam.Intrinsics.from_focal_length(sensor=sensor, focal_mm=focal_mm)
+    view = approach_view(target, slant_m, sensor=sensor)
+    return view.pose, view.intrinsics
 
 
 def scene_size(renderer: Renderer) -> tuple[int, tuple[int, int]]:

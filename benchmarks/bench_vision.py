@@ -36,9 +36,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import cv2  # noqa: E402
 
-from landsim.sensing import camera as cam  # noqa: E402
-from landsim.frames import euler_to_R  # noqa: E402
 from landsim.sensing.render import Renderer  # noqa: E402
+from landsim.sensing.views import approach_view  # noqa: E402
 from landsim.io.reproduce import BenchCase, bench_pose  # noqa: E402
 from landsim.target import load_target  # noqa: E402
 from landsim.vision import detect  # noqa: E402
@@ -47,16 +46,8 @@ cv2.setNumThreads(1)
 
 
 def approach_frame(target, slant_m: float):
-    sensor = cam.SensorConfig()
-    gimbal = cam.Gimbal()
-    zoom = cam.AutoZoom(lens=cam.ZoomLensConfig(), sensor=sensor)
-    R_WA = euler_to_R(0.0, np.radians(-1.0), 0.0)
-    glide = np.radians(5.0)
-    p_W = slant_m * np.array([-np.cos(glide), 0.0, -np.sin(glide)])
-    pan, tilt = gimbal.angles_to_point(R_WA=R_WA, p_W_aircraft_m=p_W, p_W_point_m=target.centre_W_m)
-    pose = gimbal.config.camera_pose(R_WA=R_WA, p_W_aircraft_m=p_W, pan_rad=pan, tilt_rad=tilt)
-    focal = zoom.desired_focal_mm(outline_W_m=target.outline_W_m, pose=pose)
-    return pose, cam.Intrinsics.from_focal_length(sensor=sensor, focal_mm=focal)
+    view = approach_view(target, slant_m)
+    return view.pose, view.intrinsics
 
 
 def frames():

@@ -23,17 +23,16 @@ focal length, against slant range; prints the numbers at a few ranges.
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from landsim.sensing import camera as cam
 from landsim.frames import euler_to_R
+from landsim.fileio import atomic_path
 from landsim.paths import targets_dir
 from landsim.target import Target, load_target
+from landsim.vision.fast import marker_view, minor_axes_px
 
 GLIDE_PATH_RAD = np.radians(5.0)
 AIRSPEED_MPS = 14.0
@@ -45,52 +44,6 @@ END_SLANT_M = 5.0
 MIN_DOT_PX = 3.0
 BORDER_PX = 2.0
 FRAME_SHARE = 0.7
-
-
-@dataclass(frozen=True)
-class MarkerView:
-    """Image size of one marker in one frame."""
-
-    in_frame: bool
-    marker_minor_px: float  # minor axis of the marker's outer ellipse image
-    dot_minor_px: float  # smallest minor axis over its ring dots and initial point
-
-    @property
-    def decodable(self) -> bool:
-        return self.in_frame and self.dot_minor_px >= MIN_DOT_PX
-
-
-def _minor_axis_px(target: Target, pose: cam.CameraPose, intr: cam.Intrinsics, centre_W: np.ndarray, radius_m: float) -> float:
-    """Minor axis [px] of the image of a small ground ellipse (semi-axes
-    stretch * radius along x, radius along y) centred at ``centre_W``."""
-    p_C = pose.to_camera(centre_W)[0]
-    z = p_C[2]
-    d_uv_d_pC = np.array(
-        [[intr.fx_px / z, 0.0, -intr.fx_px * p_C[0] / z**2], [0.0, intr.fy_px / z, -intr.fy_px * p_C[1] / z**2]]
-    )
-    J = d_uv_d_pC @ pose.R_CW[:, :2]  # d(u, v) / d(x_W, y_W) on the plane
-    semi_axes = np.diag([target.stretch_x * radius_m, radius_m])
-    return 2.0 * float(np.linalg.svd(J @ semi_axes, compute_uv=False)[-1])
-
-
-def marker_view(target: Target, marker_id: int, pose: cam.CameraPose, intr: cam.Intrinsics) -> MarkerView:
-    outline = target.marker_ellipse_W_m(marker_id, radius=1.0, n_points=48)
-    uv = cam.project_points(outline, pose=pose, intrinsics=intr)
-    in_frame = bool(
-        not np.any(np.isnan(uv))
-        and uv[:, 0].min() >= BORDER_PX
-        and uv[:, 1].min() >= BORDER_PX
-        and uv[:, 0].max() <= intr.width_px - 1 - BORDER_PX
-        and uv[:, 1].max() <= intr.height_px - 1 - BORDER_PX
-    )
-    if not in_frame:
-        return MarkerView(False, 0.0, 0.0)
-    R = target.marker_radius_m
-    g = target.geometry
-    dots = np.vstack([target.ring_points_W_m(marker_id), target.start_point_W_m(marker_id)[None]])
-    dot_minor = min(_minor_axis_px(target, pose, intr, c, g.dot_radius * R) for c in dots)
-    marker_minor = _minor_axis_px(target, pose, intr, target.marker(marker_id).centre_W_m, R)
-    return MarkerView(True, marker_minor, dot_minor)
 
 
 def fly_approach(target: Target) -> dict[str, np.ndarray]:
@@ -114,10 +67,14 @@ def fly_approach(target: Target) -> dict[str, np.ndarray]:
             break
         if slant <= VISION_START_M:
             intr = cam.Intrinsics.from_focal_length(sensor=sensor, focal_mm=focal_mm)
-            views = [marker_view(target, m.marker_id, pose, intr) for m in target.markers]
-            seen = [v for v in views if v.in_frame]
-            dots = np.array([v.dot_minor_px for v in seen]) if seen else np.array([np.nan])
-            mk = np.array([v.marker_minor_px for v in seen]) if seen else np.array([np.nan])
+            views = [marker_view(target, m.marker_id, pose=pose, intrinsics=intr, min_dot_px=MIN_DOT_PX, border_px=BORDER_PX)
+                     for m in target.markers]
+            seen = [m for m, v in zip(target.markers, views) if v.in_frame]
+            dots = np.array([v.dot_minor_px for v in views if v.in_frame]) if seen else np.array([np.nan])
+            # minor axis of each marker's outer ellipse (semi-axes stretch * R along x, R along y)
+            R = target.marker_radius_m
+            mk = minor_axes_px(pose, intr, np.array([m.centre_W_m for m in seen]), np.array([target.stretch_x * R, R])) \
+                if seen else np.array([np.nan])
             rows.append(
                 (slant, x, focal_mm, len(seen), sum(v.decodable for v in views),
                  np.min(dots), np.median(dots), np.min(mk), np.median(mk))
@@ -164,16 +121,11 @@ def plot(target: Target, run: dict[str, np.ndarray], out: Path) -> None:
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600
-        os.replace(tmp, out)
+        with atomic_path(out) as tmp:
+            fig.savefig(tmp, dpi=110)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def main() -> None:

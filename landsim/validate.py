@@ -15,28 +15,46 @@ from landsim.clock import PHYSICS_HZ
 __all__ = [
     "non_negative",
     "positive",
+    "finite_array",
     "triple",
     "divisor_rate_hz",
     "generator",
-    "vec3",
     "readonly",
 ]
 
 
-def non_negative(value, name: str) -> float:
+def _number(value, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    if not (v >= 0.0) or math.isnan(v):
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
+    return float(value)
+
+
+def non_negative(value, name: str, *, allow_inf: bool = True) -> float:
+    """``value`` as a float >= 0 (inf allowed unless ``allow_inf=False``); NaN fails."""
+    v = _number(value, name)
+    if not (v >= 0.0) or (math.isinf(v) and not allow_inf):
+        finite = "" if allow_inf else " finite"
+        raise ValueError(f"{name} must be a non-negative{finite} number, got {value!r}")
     return v
 
 
 def positive(value, name: str, *, allow_inf: bool = False) -> float:
-    v = non_negative(value, name)
-    if v <= 0.0 or (math.isinf(v) and not allow_inf):
+    """``value`` as a float > 0 (finite unless ``allow_inf=True``); NaN fails."""
+    v = _number(value, name)
+    if not (v > 0.0) or (math.isinf(v) and not allow_inf):
         raise ValueError(f"{name} must be a positive finite number{' or inf' if allow_inf else ''}, got {value!r}")
     return v
+
+
+def finite_array(value, shape: tuple[int, ...], name: str, *, read_only: bool = False) -> np.ndarray:
+    """``value`` as a float array of ``shape`` with finite entries (a copy, made
+    read-only with ``read_only=True``; otherwise no copy when it already is one)."""
+    a = np.array(value, dtype=float) if read_only else np.asarray(value, dtype=float)
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite array of shape {shape}, got {value!r}")
+    if read_only:
+        a.setflags(write=False)
+    return a
 
 
 def triple(value, name: str) -> tuple[float, float, float]:
@@ -65,13 +83,6 @@ def generator(rng) -> np.random.Generator:
     return rng
 
 
-def vec3(value, name: str) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite array of shape (3,), got {value!r}")
-    return a
-
-
 def readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
@@ -81,3 +92,57 @@ def is_int(value: Any) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
+
+
+# Arrays of the vision solvers (landsim.vision): points, vectors, matrices, rotations.
+
+
+def vector(value, n: int, name: str) -> np.ndarray:
+    """``value`` flattened to a finite float array of shape (n,)."""
+    try:
+        a = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be {n} numbers") from exc
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have {n} elements, got shape {np.shape(value)}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a}")
+    return a
+
+
+def points2(value, name: str) -> np.ndarray:
+    """``value`` as a finite float array of N 2-D points, shape (N, 2)."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an (N, 2) array of numbers") from exc
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (N, 2), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return a
+
+
+def matrix33(value, name: str) -> np.ndarray:
+    """``value`` as a finite float (3, 3) array."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a (3, 3) array") from exc
+    if a.shape != (3, 3):
+        raise ValueError(f"{name} must have shape (3, 3), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
+
+
+def rotation(value, name: str, *, tol: float) -> np.ndarray:
+    """``value`` as a (3, 3) proper rotation: finite, orthonormal within
+    ``tol`` (largest entry of ``|R^T R - I|``) and det R > 0."""
+    a = matrix33(value, name)
+    if np.max(np.abs(a.T @ a - np.eye(3))) > tol or np.linalg.det(a) < 0.0:
+        raise ValueError(f"{name} is not a proper rotation matrix (orthonormal, det +1) within {tol}")
+    return a
+
+
+__all__ += ["vector", "points2", "matrix33", "rotation"]

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from landsim.controllers import load_controller
+from landsim.judge import PROJECT_BOUNDS, SuccessBounds
 from landsim.io.report import summarise
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
@@ -41,14 +42,7 @@ BASELINE = "baseline"
 
 
 def _within(s, *, along_m: float, across_m: float, sink_mps: float) -> bool:
-    td = s["touchdown"]
-    return (
-        s["outcome"] == "landed"
-        and td is not None
-        and abs(td["along_m"]) <= along_m
-        and abs(td["across_m"]) <= across_m
-        and td["sink_rate_mps"] <= sink_mps
-    )
+    return SuccessBounds(along_m=along_m, across_m=across_m, sink_rate_mps=sink_mps).contains(s["outcome"], s["touchdown"])
 
 
 class _ModelPolicy:
@@ -198,9 +192,9 @@ def main(argv=None) -> int:
     ap.add_argument("--estimate", action="store_true", help="fly on the filter's estimate instead of the truth")
     ap.add_argument("--camera", choices=("off", "frames", "render"), default="off",
                     help="with --estimate: render (vision from rendered images) or frames (fast mode, the default)")
-    ap.add_argument("--along-m", type=float, default=10.0)
-    ap.add_argument("--across-m", type=float, default=2.0)
-    ap.add_argument("--sink-mps", type=float, default=1.0)
+    ap.add_argument("--along-m", type=float, default=PROJECT_BOUNDS.along_m)
+    ap.add_argument("--across-m", type=float, default=PROJECT_BOUNDS.across_m)
+    ap.add_argument("--sink-mps", type=float, default=PROJECT_BOUNDS.sink_rate_mps)
     args = ap.parse_args(argv)
     bounds = dict(along_m=args.along_m, across_m=args.across_m, sink_mps=args.sink_mps)
     nav = dict(navigation="estimate" if args.estimate else "truth", camera=args.camera if args.estimate else "off")

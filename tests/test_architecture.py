@@ -29,6 +29,7 @@ RANKS = {
     "landsim.world": 2,
     "landsim.target": 2,
     "landsim.state": 3,
+    "landsim.judge": 3,
     "landsim.sensing": 4,
     "landsim.vision": 5,
     "landsim.nav": 6,

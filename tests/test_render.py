@@ -9,6 +9,7 @@ from landsim.sensing import camera as cam
 from landsim.target import markers
 from landsim.frames import R_CV_GL, euler_to_R
 from landsim.sensing.render import Renderer, RenderConfig, gl_camera_pose
+from landsim.sensing.views import approach_view
 from landsim.target import load_target
 
 SENSOR = cam.SensorConfig()
@@ -150,17 +151,9 @@ def test_paper_ring_bits_read_back(paper, paper_renderer):
 
 def test_landing_target_from_the_default_approach():
     target = load_target("landing")
-    slant_m = 100.0
-    glide = np.radians(5.0)
-    R_WA = euler_to_R(0.0, np.radians(-1.0), 0.0)
-    p_W = slant_m * np.array([-np.cos(glide), 0.0, -np.sin(glide)])
-    gimbal = cam.Gimbal()
-    pan, tilt = gimbal.angles_to_point(R_WA=R_WA, p_W_aircraft_m=p_W, p_W_point_m=target.centre_W_m)
-    pose = gimbal.config.camera_pose(R_WA=R_WA, p_W_aircraft_m=p_W, pan_rad=pan, tilt_rad=tilt)
-    zoom = cam.AutoZoom(lens=cam.ZoomLensConfig(), sensor=SENSOR)
-    focal_mm = zoom.desired_focal_mm(outline_W_m=target.outline_W_m, pose=pose)
-    assert 25.0 < focal_mm < 40.0
-    intr = cam.Intrinsics.from_focal_length(sensor=SENSOR, focal_mm=focal_mm)
+    view = approach_view(target, 100.0, sensor=SENSOR)
+    pose, intr = view.pose, view.intrinsics
+    assert 25.0 < view.focal_mm < 40.0
     with Renderer(target=target, width_px=SENSOR.width_px, height_px=SENSOR.height_px) as renderer:
         image = renderer.render_pose(pose=pose, intrinsics=intr)
     # the board centre is at the principal point and the board fills 70 % of the width

@@ -14,8 +14,8 @@ import pytest
 
 from landsim.sensing import camera as cam
 from landsim.sensing.camera import project_points
-from landsim.frames import euler_to_R
 from landsim.sensing.render import Renderer
+from landsim.sensing.views import approach_view
 from landsim.io.reproduce import BenchCase, bench_pose
 from landsim.target import load_target
 from landsim.vision import attitude_from_camera
@@ -73,16 +73,8 @@ def _bench(paper, renderer, lens, yaw, pitch, roll):
 def _approach(landing, slant_m):
     """Aircraft on the 5 deg glide path at ``slant_m`` from the target centre,
     wings level, pitch -1 deg; gimbal on the target; auto-zoom focal length."""
-    gimbal = cam.Gimbal()
-    zoom = cam.AutoZoom(lens=cam.ZoomLensConfig(), sensor=SENSOR)
-    R_WA = euler_to_R(0.0, np.radians(-1.0), 0.0)
-    glide = np.radians(5.0)
-    p_W = slant_m * np.array([-np.cos(glide), 0.0, -np.sin(glide)])
-    pan, tilt = gimbal.angles_to_point(R_WA=R_WA, p_W_aircraft_m=p_W, p_W_point_m=landing.centre_W_m)
-    pose = gimbal.config.camera_pose(R_WA=R_WA, p_W_aircraft_m=p_W, pan_rad=pan, tilt_rad=tilt)
-    focal_mm = zoom.desired_focal_mm(outline_W_m=landing.outline_W_m, pose=pose)
-    intr = cam.Intrinsics.from_focal_length(sensor=SENSOR, focal_mm=focal_mm)
-    return pose, intr, gimbal.config.R_CA_from_angles(pan, tilt), R_WA
+    v = approach_view(landing, slant_m, sensor=SENSOR)
+    return v.pose, v.intrinsics, v.R_CA, v.R_WA
 
 
 def _truth(target, pose, intr):

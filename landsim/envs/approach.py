@@ -21,14 +21,13 @@ import numpy as np
 from gymnasium import spaces
 
 from landsim.envs.interface import ACTION_MODES, ApproachInterface, observation_bounds
+from landsim.judge import PROJECT_BOUNDS, touchdown_record
 from landsim.scenario import Scenario, load_scenario
 from landsim.state import NavState, Outcome, StepResult
 from landsim.sim import Simulation
 
-__all__ = ["ApproachEnv", "Randomization", "RewardConfig", "SUCCESS_BOUNDS"]
+__all__ = ["ApproachEnv", "Randomization", "RewardConfig"]
 
-#: Acceptance bounds of a landing (the project's): |along| <= 10 m, |across| <= 2 m, sink <= 1 m/s.
-SUCCESS_BOUNDS = MappingProxyType({"along_m": 10.0, "across_m": 2.0, "sink_rate_mps": 1.0})
 
 #: Simulation keyword arguments of each env flavour. Fast: no rendering; with
 #: observation="estimate" the camera runs without images and the vision fixes
@@ -224,22 +223,6 @@ class RewardConfig:
                     raise ValueError(f"RewardConfig.{f.name} = {v!r} must be > 0")
 
 
-def _touchdown_info(td) -> dict[str, float] | None:
-    if td is None:
-        return None
-    return {
-        "time_s": float(td.t_s),
-        "along_m": float(td.pos_W_m[0]),
-        "across_m": float(td.pos_W_m[1]),
-        "sink_rate_mps": float(td.sink_rate_mps),
-        "groundspeed_mps": float(td.groundspeed_mps),
-        "airspeed_mps": float(td.airspeed_mps),
-        "pitch_deg": math.degrees(td.pitch_rad),
-        "roll_deg": math.degrees(td.roll_rad),
-        "yaw_deg": math.degrees(td.yaw_rad),
-    }
-
-
 # --------------------------------------------------------------------------- env
 class ApproachEnv(gym.Env):
     """Fly the Skywalker X8 down the approach to a landing on the runway.
@@ -345,7 +328,10 @@ class ApproachEnv(gym.Env):
     ------
     The sum of these terms, each returned in ``info["reward_terms"]`` (their
     sum in this order is the reward exactly); ``dt`` is the step's duration in
-    seconds, weights from :class:`RewardConfig`:
+    seconds, weights from :class:`RewardConfig`. Every term is computed from
+    the TRUE state (``StepResult.truth``), whatever the observation: with
+    ``observation="estimate"`` the agent sees the filter's estimate but is paid
+    for what the aircraft does, never for the filter's error.
 
     ``glide_path``
         ``+w dt (1 - min(|glide_path_error| / 5 m, 1))`` while airborne before
@@ -599,9 +585,9 @@ class ApproachEnv(gym.Env):
         if self._recorder is not None:
             self._recorder.log_step(result, controls, estimate=result.nav if self.observation == "estimate" else None)
         self._keep_frame(result)
-        nav = self._state_for_agent(result)
         dt = result.truth.t_s - t_before
-        terms = self._reward_terms(nav, clipped, dt)
+        # the reward pays for what the aircraft does: the truth, whatever the agent observes
+        terms = self._reward_terms(NavState.from_truth(result.truth), clipped, dt)
         reward = sum(terms.values())
         self._prev_action = clipped
         terminated = result.outcome in _TERMINAL
@@ -613,16 +599,11 @@ class ApproachEnv(gym.Env):
             "action_clipped": bool(np.any(clipped != a)),
         }
         if terminated or truncated:
-            td = _touchdown_info(self._sim.touchdown())
+            td_truth = self._sim.touchdown()
+            td = None if td_truth is None else touchdown_record(td_truth)
             info["reason"] = self._sim.reason
             info["touchdown"] = td
-            info["is_success"] = bool(
-                result.outcome is Outcome.LANDED
-                and td is not None
-                and abs(td["along_m"]) <= SUCCESS_BOUNDS["along_m"]
-                and abs(td["across_m"]) <= SUCCESS_BOUNDS["across_m"]
-                and td["sink_rate_mps"] <= SUCCESS_BOUNDS["sink_rate_mps"]
-            )
+            info["is_success"] = PROJECT_BOUNDS.contains(result.outcome.value, td)
             if self._recorder is not None:
                 from landsim.io.report import summarise
 
@@ -695,20 +676,21 @@ class ApproachEnv(gym.Env):
             return state
         return {"state": state, "image": self._image.copy()}
 
-    def _reward_terms(self, nav: NavState, action: np.ndarray, dt: float) -> dict[str, float]:
+    def _reward_terms(self, truth: NavState, action: np.ndarray, dt: float) -> dict[str, float]:
+        """The reward terms of a step, from the TRUE state (``NavState.from_truth``), never the estimate."""
         rc = self.reward_config
         td = self._sim.touchdown()
-        flying = td is None and not nav.on_ground
+        flying = td is None and not truth.on_ground
         if flying:
-            e_h = abs(self.interface.glide_path_error_m(nav))
+            e_h = abs(self.interface.glide_path_error_m(truth))
             e_h = e_h if math.isfinite(e_h) else math.inf
-            e_v = abs(nav.airspeed_mps - self.episode_scenario.approach.airspeed_mps)
+            e_v = abs(truth.airspeed_mps - self.episode_scenario.approach.airspeed_mps)
             e_v = e_v if math.isfinite(e_v) else math.inf
             glide_path = rc.glide_path_per_s * dt * (1.0 - min(e_h / rc.glide_path_scale_m, 1.0))
             airspeed = -rc.airspeed_per_s * dt * min(e_v / rc.airspeed_scale_mps, 1.0)
         else:
             glide_path = airspeed = 0.0
-        y = abs(float(nav.pos_W_m[1]))
+        y = abs(float(truth.pos_W_m[1]))
         centre_line = rc.centre_line_per_s * dt * (1.0 - min(y / rc.centre_line_scale_m, 1.0)) if math.isfinite(y) else 0.0
         effort = -rc.effort * float(np.sum((action - self._prev_action) ** 2))
         touchdown = 0.0

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from landsim.fileio import atomic_path, write_atomic
+from landsim.judge import touchdown_record
 from landsim.sim import Simulation
 
 __all__ = ["FrameSaver", "summarise", "write_json", "write_atomic", "plot_approach", "format_summary"]
@@ -45,18 +46,7 @@ def summarise(sim: Simulation, *, controller: str) -> dict[str, Any]:
         "touchdown": None,
     }
     if td is not None:
-        out["touchdown"] = {
-            "time_s": _r(td.t_s, 3),
-            "along_m": _r(td.pos_W_m[0], 3),
-            "across_m": _r(td.pos_W_m[1], 3),
-            "sink_rate_mps": _r(td.sink_rate_mps, 3),
-            "groundspeed_mps": _r(td.groundspeed_mps, 3),
-            "airspeed_mps": _r(td.airspeed_mps, 3),
-            "pitch_deg": _r(math.degrees(td.pitch_rad), 3),
-            "roll_deg": _r(math.degrees(td.roll_rad), 3),
-            "yaw_deg": _r(math.degrees(td.yaw_rad), 3),
-            "gear_units": list(td.gear_units),
-        }
+        out["touchdown"] = {k: v if k == "gear_units" else _r(v, 3) for k, v in touchdown_record(td).items()}
         ground = log["on_ground"] > 0.5
         if ground.any():
             i = int(np.argmax(ground))

@@ -15,8 +15,9 @@ from scipy.special import chdtri
 
 from landsim.frames import R_to_quat
 from landsim.frames import quat_log
-from landsim.nav.filter import NavEstimate, _vec
+from landsim.nav.filter import NavEstimate
 from landsim.vision.fix import VisionFix
+from landsim.validate import finite_array
 
 __all__ = [
     "attitude_error_A",
@@ -37,10 +38,10 @@ def error_state(est: NavEstimate, *, R_WA_true, vel_W_mps, pos_W_m, gyro_bias_A_
     return np.concatenate(
         [
             attitude_error_A(est.R_WA, R_WA_true),
-            _vec(vel_W_mps, 3, "vel_W_mps") - est.vel_W_mps,
-            _vec(pos_W_m, 3, "pos_W_m") - est.pos_W_m,
-            _vec(gyro_bias_A_radps, 3, "gyro_bias_A_radps") - est.gyro_bias_A_radps,
-            _vec(accel_bias_A_mps2, 3, "accel_bias_A_mps2") - est.accel_bias_A_mps2,
+            finite_array(vel_W_mps, (3,), "vel_W_mps") - est.vel_W_mps,
+            finite_array(pos_W_m, (3,), "pos_W_m") - est.pos_W_m,
+            finite_array(gyro_bias_A_radps, (3,), "gyro_bias_A_radps") - est.gyro_bias_A_radps,
+            finite_array(accel_bias_A_mps2, (3,), "accel_bias_A_mps2") - est.accel_bias_A_mps2,
         ]
     )
 

@@ -97,6 +97,7 @@ from scipy.special import chdtri
 
 from landsim.frames import R_to_euler, R_to_quat, cross3, quat_exp, quat_log, quat_multiply, quat_to_R, skew
 from landsim.sensing.imu import ICM_20602, ImuSample, ImuSpec
+from landsim.validate import finite_array
 
 __all__ = [
     "GRAVITY_W_MPS2",
@@ -153,13 +154,6 @@ def _as_quat(R_WA=None, quat_WA=None, name: str = "attitude") -> np.ndarray:
     if abs(n - 1.0) > 1e-6:
         raise ValueError(f"quat_WA must have unit norm, got norm {n}")
     return q / n
-
-
-def _vec(value, n: int, name: str) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite array of shape ({n},), got {value!r}")
-    return a
 
 
 def _cov(value, n: int, name: str) -> np.ndarray:
@@ -528,10 +522,10 @@ class NavFilter:
         """
         t = _time(t_s)
         q = _as_quat(R_WA, quat_WA)
-        v = _vec(vel_W_mps, 3, "vel_W_mps")
-        p = _vec(pos_W_m, 3, "pos_W_m")
-        bg = _vec(gyro_bias_A_radps, 3, "gyro_bias_A_radps")
-        ba = _vec(accel_bias_A_mps2, 3, "accel_bias_A_mps2")
+        v = finite_array(vel_W_mps, (3,), "vel_W_mps")
+        p = finite_array(pos_W_m, (3,), "pos_W_m")
+        bg = finite_array(gyro_bias_A_radps, (3,), "gyro_bias_A_radps")
+        ba = finite_array(accel_bias_A_mps2, (3,), "accel_bias_A_mps2")
         P0 = _cov(cov, 15, "cov")
         self.reset()
         self._q[:] = q
@@ -734,8 +728,8 @@ class NavFilter:
         g = imu.gyro_A_radps
         a = imu.accel_A_mps2
         if getattr(g, "shape", None) != (3,) or getattr(a, "shape", None) != (3,):
-            g = _vec(g, 3, "gyro_A_radps")
-            a = _vec(a, 3, "accel_A_mps2")
+            g = finite_array(g, (3,), "gyro_A_radps")
+            a = finite_array(a, (3,), "accel_A_mps2")
         dt = t - self._t
         h = self._head
         if dt <= 1e-9:
@@ -909,19 +903,19 @@ class NavFilter:
         if frame not in _FRAMES:
             raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
         q = _as_quat(R_WA_meas, None, "fix")
-        p = _vec(p_W_meas, 3, "p_W_meas")
+        p = finite_array(p_W_meas, (3,), "p_W_meas")
         cov = _cov(cov_6x6, 6, "cov_6x6")
         return self._fuse("pose", t, (tuple(q), p, cov, frame))
 
     def update_position(self, t_s: float, p_W_meas, cov_3x3) -> UpdateResult:
         """Fuse a position fix (3,) m in W (vision or GNSS) taken at ``t_s``, with its (3, 3) covariance (m^2)."""
         self._require_init()
-        return self._fuse("position", _time(t_s), (_vec(p_W_meas, 3, "p_W_meas"), _cov(cov_3x3, 3, "cov_3x3")))
+        return self._fuse("position", _time(t_s), (finite_array(p_W_meas, (3,), "p_W_meas"), _cov(cov_3x3, 3, "cov_3x3")))
 
     def update_velocity(self, t_s: float, v_W_meas, cov_3x3) -> UpdateResult:
         """Fuse a velocity fix (3,) m/s in W (GNSS) taken at ``t_s``, with its (3, 3) covariance (m^2/s^2)."""
         self._require_init()
-        return self._fuse("velocity", _time(t_s), (_vec(v_W_meas, 3, "v_W_meas"), _cov(cov_3x3, 3, "cov_3x3")))
+        return self._fuse("velocity", _time(t_s), (finite_array(v_W_meas, (3,), "v_W_meas"), _cov(cov_3x3, 3, "cov_3x3")))
 
     def update_height(self, t_s: float, height_m: float, var_m2: float) -> UpdateResult:
         """Fuse a height above the runway plane (m, = -z_W) taken at ``t_s``, with its variance (m^2)."""

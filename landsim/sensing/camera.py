@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from landsim.frames import is_rotation, rot_y, rot_z
+from landsim.validate import finite_array, non_negative, positive
 
 
 __all__ = [
@@ -50,24 +51,6 @@ __all__ = [
 ]
 
 
-def _positive(owner: str, name: str, value: float) -> None:
-    if not (np.isfinite(value) and value > 0.0):
-        raise ValueError(f"{owner}.{name} must be a positive finite number, got {value!r}")
-
-
-def _non_negative(owner: str, name: str, value: float) -> None:
-    if not (np.isfinite(value) and value >= 0.0):
-        raise ValueError(f"{owner}.{name} must be a non-negative finite number, got {value!r}")
-
-
-def _readonly(array_like, shape: tuple[int, ...], what: str) -> np.ndarray:
-    a = np.array(array_like, dtype=float)
-    if a.shape != shape or not np.all(np.isfinite(a)):
-        raise ValueError(f"{what} must be a finite array of shape {shape}, got shape {a.shape}")
-    a.setflags(write=False)
-    return a
-
-
 # ------------------------------------------------------------------------ sensor
 
 
@@ -88,7 +71,7 @@ class SensorConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < 16:
                 raise ValueError(f"SensorConfig.{name} must be an integer >= 16, got {value!r}")
-        _positive("SensorConfig", "pixel_pitch_mm", self.pixel_pitch_mm)
+        positive(self.pixel_pitch_mm, "SensorConfig.pixel_pitch_mm")
 
     @property
     def width_mm(self) -> float:
@@ -137,8 +120,8 @@ class Intrinsics:
     height_px: int
 
     def __post_init__(self) -> None:
-        _positive("Intrinsics", "fx_px", self.fx_px)
-        _positive("Intrinsics", "fy_px", self.fy_px)
+        positive(self.fx_px, "Intrinsics.fx_px")
+        positive(self.fy_px, "Intrinsics.fy_px")
         for name in ("cx_px", "cy_px"):
             if not np.isfinite(getattr(self, name)):
                 raise ValueError(f"Intrinsics.{name} must be finite")
@@ -157,7 +140,7 @@ class Intrinsics:
     ) -> "Intrinsics":
         """Square pixels, ``f_px = focal_mm / pixel_pitch_mm``; the principal
         point is the image centre plus ``principal_offset_px`` (du, dv)."""
-        _positive("Intrinsics", "focal_mm", focal_mm)
+        positive(focal_mm, "Intrinsics.focal_mm")
         du, dv = (float(x) for x in principal_offset_px)
         f_px = sensor.focal_px(focal_mm)
         return cls(
@@ -197,11 +180,11 @@ class CameraPose:
     p_W_m: np.ndarray
 
     def __post_init__(self) -> None:
-        R = _readonly(self.R_WC, (3, 3), "CameraPose.R_WC")
+        R = finite_array(self.R_WC, (3, 3), "CameraPose.R_WC", read_only=True)
         if not is_rotation(R):
             raise ValueError("CameraPose.R_WC must be a rotation matrix")
         object.__setattr__(self, "R_WC", R)
-        object.__setattr__(self, "p_W_m", _readonly(self.p_W_m, (3,), "CameraPose.p_W_m"))
+        object.__setattr__(self, "p_W_m", finite_array(self.p_W_m, (3,), "CameraPose.p_W_m", read_only=True))
 
     @property
     def R_CW(self) -> np.ndarray:
@@ -245,9 +228,9 @@ class ZoomLensConfig:
     max_log_rate_per_s: float = 0.8
 
     def __post_init__(self) -> None:
-        _positive("ZoomLensConfig", "focal_min_mm", self.focal_min_mm)
-        _positive("ZoomLensConfig", "focal_max_mm", self.focal_max_mm)
-        _positive("ZoomLensConfig", "max_log_rate_per_s", self.max_log_rate_per_s)
+        positive(self.focal_min_mm, "ZoomLensConfig.focal_min_mm")
+        positive(self.focal_max_mm, "ZoomLensConfig.focal_max_mm")
+        positive(self.max_log_rate_per_s, "ZoomLensConfig.max_log_rate_per_s")
         if self.focal_max_mm < self.focal_min_mm:
             raise ValueError("ZoomLensConfig.focal_max_mm must be >= focal_min_mm")
 
@@ -308,7 +291,7 @@ class AutoZoom:
     def step(self, *, outline_W_m: np.ndarray, pose: CameraPose, dt_s: float) -> float:
         """Move the zoom towards :meth:`desired_focal_mm` for ``dt_s`` seconds
         at most at the lens' zoom speed; returns the new focal length [mm]."""
-        _non_negative("AutoZoom.step", "dt_s", dt_s)
+        non_negative(dt_s, "AutoZoom.step.dt_s", allow_inf=False)
         goal = self.desired_focal_mm(outline_W_m=outline_W_m, pose=pose)
         max_step = self.lens.max_log_rate_per_s * dt_s
         log_step = np.clip(np.log(goal / self.focal_mm), -max_step, max_step)
@@ -358,9 +341,9 @@ class GimbalConfig:
     def __post_init__(self) -> None:
         object.__setattr__(
             self, "mount_position_A_m",
-            tuple(float(x) for x in _readonly(self.mount_position_A_m, (3,), "GimbalConfig.mount_position_A_m")),
+            tuple(float(x) for x in finite_array(self.mount_position_A_m, (3,), "GimbalConfig.mount_position_A_m", read_only=True)),
         )
-        R = _readonly(self.R_AM, (3, 3), "GimbalConfig.R_AM")
+        R = finite_array(self.R_AM, (3, 3), "GimbalConfig.R_AM", read_only=True)
         if not is_rotation(R):
             raise ValueError("GimbalConfig.R_AM must be a rotation matrix")
         object.__setattr__(self, "R_AM", R)
@@ -368,8 +351,8 @@ class GimbalConfig:
             raise ValueError("GimbalConfig.pan_min_rad/pan_max_rad must satisfy -pi <= min < max <= pi")
         if not -np.pi / 2 <= self.tilt_min_rad < self.tilt_max_rad <= np.pi / 2:
             raise ValueError("GimbalConfig.tilt_min_rad/tilt_max_rad must satisfy -pi/2 <= min < max <= pi/2")
-        _positive("GimbalConfig", "max_pan_rate_radps", self.max_pan_rate_radps)
-        _positive("GimbalConfig", "max_tilt_rate_radps", self.max_tilt_rate_radps)
+        positive(self.max_pan_rate_radps, "GimbalConfig.max_pan_rate_radps")
+        positive(self.max_tilt_rate_radps, "GimbalConfig.max_tilt_rate_radps")
 
     @property
     def mount_A_m(self) -> np.ndarray:
@@ -432,7 +415,7 @@ class Gimbal:
 
     def step(self, *, R_WA: np.ndarray, p_W_aircraft_m: np.ndarray, p_W_point_m: np.ndarray, dt_s: float) -> GimbalState:
         """Advance ``dt_s`` seconds towards pointing at ``p_W_point_m``."""
-        _non_negative("Gimbal.step", "dt_s", dt_s)
+        non_negative(dt_s, "Gimbal.step.dt_s", allow_inf=False)
         cfg = self.config
         pan_goal, tilt_goal = self.angles_to_point(R_WA=R_WA, p_W_aircraft_m=p_W_aircraft_m, p_W_point_m=p_W_point_m)
         s = self.state
@@ -473,8 +456,8 @@ class EncoderConfig:
     resolution_rad: float = float(2.0 * np.pi / 2**14)
 
     def __post_init__(self) -> None:
-        _non_negative("EncoderConfig", "noise_std_rad", self.noise_std_rad)
-        _non_negative("EncoderConfig", "resolution_rad", self.resolution_rad)
+        non_negative(self.noise_std_rad, "EncoderConfig.noise_std_rad", allow_inf=False)
+        non_negative(self.resolution_rad, "EncoderConfig.resolution_rad", allow_inf=False)
 
     def read(self, angle_rad: float, *, rng: np.random.Generator | None = None) -> float:
         value = float(angle_rad)
@@ -524,9 +507,9 @@ class ImageEffectsConfig:
     exposure_s: float = 0.0
 
     def __post_init__(self) -> None:
-        _positive("ImageEffectsConfig", "gain", self.gain)
-        _non_negative("ImageEffectsConfig", "read_noise_std_dn", self.read_noise_std_dn)
-        _non_negative("ImageEffectsConfig", "exposure_s", self.exposure_s)
+        positive(self.gain, "ImageEffectsConfig.gain")
+        non_negative(self.read_noise_std_dn, "ImageEffectsConfig.read_noise_std_dn", allow_inf=False)
+        non_negative(self.exposure_s, "ImageEffectsConfig.exposure_s", allow_inf=False)
 
 
 def _line_kernel(du_px: float, dv_px: float) -> np.ndarray:

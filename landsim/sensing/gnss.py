@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from landsim.clock import PHYSICS_HZ, step_index
-from landsim.validate import divisor_rate_hz, generator, non_negative, positive, readonly, vec3
+from landsim.validate import divisor_rate_hz, generator, non_negative, positive, readonly, finite_array
 
 __all__ = [
     "CEP_TO_SIGMA",
@@ -172,8 +172,8 @@ class Gnss:
 
     def sample(self, *, t_s: float, pos_W_m, vel_W_mps) -> GnssFix:
         """One fix of the true position (m) and velocity (m/s), both (3,) in W, taken at ``t_s``."""
-        p = vec3(pos_W_m, "pos_W_m")
-        v = vec3(vel_W_mps, "vel_W_mps")
+        p = finite_array(pos_W_m, (3,), "pos_W_m")
+        v = finite_array(vel_W_mps, (3,), "vel_W_mps")
         z = self._rng.standard_normal(9)
         pos = p + self._gm + self._white_pos * z[0:3]
         vel = v + self._white_vel * z[3:6]

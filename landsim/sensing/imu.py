@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from landsim.clock import PHYSICS_HZ, step_index
-from landsim.validate import divisor_rate_hz, generator, non_negative, positive, readonly, triple, vec3
+from landsim.validate import divisor_rate_hz, generator, non_negative, positive, readonly, triple, finite_array
 
 __all__ = [
     "G0_MPS2",
@@ -255,8 +255,8 @@ class Imu:
 
     def add_bias_step(self, *, gyro_A_radps=(0.0, 0.0, 0.0), accel_A_mps2=(0.0, 0.0, 0.0)) -> None:
         """Fault injection: add a step to the biases from the next sample on."""
-        self._step_g = self._step_g + vec3(gyro_A_radps, "gyro_A_radps")
-        self._step_a = self._step_a + vec3(accel_A_mps2, "accel_A_mps2")
+        self._step_g = self._step_g + finite_array(gyro_A_radps, (3,), "gyro_A_radps")
+        self._step_a = self._step_a + finite_array(accel_A_mps2, (3,), "accel_A_mps2")
 
     # ------------------------------------------------------------------ sampling
     def due(self, t_s: float) -> bool:

@@ -61,6 +61,7 @@ from landsim.target import Target
 from landsim.vision.detect import Detection, disc_ellipse_centres_px
 
 __all__ = [
+    "minor_axes_px",
     "PixelNoiseModel",
     "CALIBRATED_NOISE",
     "MarkerView",
@@ -110,7 +111,7 @@ class MarkerView:
     decodable: bool
 
 
-def _minor_axes_px(pose: CameraPose, intrinsics: Intrinsics, centres_W: np.ndarray, axes_m: np.ndarray) -> np.ndarray:
+def minor_axes_px(pose: CameraPose, intrinsics: Intrinsics, centres_W: np.ndarray, axes_m: np.ndarray) -> np.ndarray:
     """Minor axes [px] (N,) of the images of small ground ellipses of
     semi-axes ``axes_m`` (along x_W, y_W) centred at ``centres_W`` (N, 3),
     from the exact local Jacobian J of the projection; its 2x2 singular
@@ -153,8 +154,8 @@ def marker_view(
         return MarkerView(False, 0.0, 0.0, False)
     g, R = target.geometry, target.marker_radius_m
     dots = np.vstack([target.ring_points_W_m(marker_id), target.start_point_W_m(marker_id)[None]])
-    dot_minor = float(_minor_axes_px(pose, intrinsics, dots, np.array([target.stretch_x, 1.0]) * g.dot_radius * R).min())
-    disc_minor = float(_minor_axes_px(
+    dot_minor = float(minor_axes_px(pose, intrinsics, dots, np.array([target.stretch_x, 1.0]) * g.dot_radius * R).min())
+    disc_minor = float(minor_axes_px(
         pose, intrinsics, target.marker(marker_id).centre_W_m[None], np.array([target.stretch_x, 1.0]) * g.centre_radius * R
     )[0])
     return MarkerView(True, disc_minor, dot_minor, dot_minor >= min_dot_px)
@@ -223,8 +224,8 @@ class FastVision:
         if in_frame.any():
             k = np.flatnonzero(in_frame)
             dots = self._dots_W[k]
-            dot_minor[k] = _minor_axes_px(pose, intrinsics, dots.reshape(-1, 3), self._dot_axes).reshape(len(k), -1).min(axis=1)
-            disc_minor[k] = _minor_axes_px(pose, intrinsics, self._centres_W[k], self._disc_axes)
+            dot_minor[k] = minor_axes_px(pose, intrinsics, dots.reshape(-1, 3), self._dot_axes).reshape(len(k), -1).min(axis=1)
+            disc_minor[k] = minor_axes_px(pose, intrinsics, self._centres_W[k], self._disc_axes)
         return in_frame, disc_minor, dot_minor, in_frame & (dot_minor >= self.min_dot_px)
 
     def views(self, *, pose: CameraPose, intrinsics: Intrinsics) -> dict[int, MarkerView]:
@@ -327,20 +328,11 @@ def _bench_frames(target: Target, rng: np.random.Generator, n: int):
 def _approach_frames(target: Target, rng: np.random.Generator, n: int):
     """The default approach: 5 deg glide path to the target centre, wings
     level, pitch -1 deg, gimbal on the target centre, auto-zoom (share 0.7)."""
-    from landsim.sensing import camera as cam
-    from landsim.frames import euler_to_R
+    from landsim.sensing.views import approach_view
 
-    sensor = cam.SensorConfig()
-    gimbal = cam.Gimbal()
-    zoom = cam.AutoZoom(lens=cam.ZoomLensConfig(), sensor=sensor)
-    R_WA = euler_to_R(0.0, np.radians(-1.0), 0.0)
-    glide = np.radians(5.0)
     for slant in np.linspace(150.0, 25.0, n) + rng.uniform(-1.0, 1.0, n):
-        p_W = slant * np.array([-np.cos(glide), 0.0, -np.sin(glide)])
-        pan, tilt = gimbal.angles_to_point(R_WA=R_WA, p_W_aircraft_m=p_W, p_W_point_m=target.centre_W_m)
-        pose = gimbal.config.camera_pose(R_WA=R_WA, p_W_aircraft_m=p_W, pan_rad=pan, tilt_rad=tilt)
-        f = zoom.desired_focal_mm(outline_W_m=target.outline_W_m, pose=pose)
-        yield pose, cam.Intrinsics.from_focal_length(sensor=sensor, focal_mm=f)
+        view = approach_view(target, slant)
+        yield view.pose, view.intrinsics
 
 
 def calibrate_pixel_noise(
