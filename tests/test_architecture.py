@@ -69,7 +69,8 @@ def _imports(name: str, path: Path, mods: dict[str, Path]) -> set[str]:
             if node.level:
                 parts = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
                 base = ".".join(parts + ([base] if base else []))
-            targets = [base] + [f"{base}.{a.name}" for a in node.names]
+            # `from P import m` imports the module P.m when there is one, else a name of P
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
         for t in targets:
             while t and t not in mods:
                 t = t.rpartition(".")[0]
