@@ -40,7 +40,8 @@ from landsim.sensing.render import Renderer  # noqa: E402
 from landsim.sensing.views import approach_view  # noqa: E402
 from landsim.io.reproduce import BenchCase, bench_pose  # noqa: E402
 from landsim.target import load_target  # noqa: E402
-from landsim.vision import detect  # noqa: E402
+from landsim.vision import decode, pose  # noqa: E402
+from landsim.vision import segment as seg  # noqa: E402
 
 cv2.setNumThreads(1)
 
@@ -78,7 +79,7 @@ def median_ms(fn, repeats: int) -> float:
 
 
 def segment(grey):
-    return detect._make_frame(grey, *detect._grey_levels(grey))
+    return seg.make_frame(grey, *seg.grey_levels(grey))
 
 
 def main() -> None:
@@ -93,13 +94,13 @@ def main() -> None:
     totals = []
     for label, target, intr, image in rendered:
         pp = (intr.cx_px, intr.cy_px)
-        dets = detect.detect_markers(image, target)
-        grey = detect._to_grey(image)
-        t_grey = median_ms(lambda: detect._to_grey(image), args.repeats)
+        dets = decode.detect_markers(image, target)
+        grey = seg.to_grey(image)
+        t_grey = median_ms(lambda: seg.to_grey(image), args.repeats)
         t_seg = median_ms(lambda: segment(grey), args.repeats)
-        t_detect = median_ms(lambda: detect.detect_markers(image, target), args.repeats)
-        t_solve = median_ms(lambda: detect.solve_detections(dets, target, pp), args.repeats)
-        t_total = median_ms(lambda: detect.measure_pose(image, target, pp), args.repeats)
+        t_detect = median_ms(lambda: decode.detect_markers(image, target), args.repeats)
+        t_solve = median_ms(lambda: pose.solve_detections(dets, target, pp), args.repeats)
+        t_total = median_ms(lambda: pose.measure_pose(image, target, pp), args.repeats)
         totals.append(t_total)
         print(f"{label:<32} {len(dets):>7d} {t_grey:>6.2f} {t_seg:>8.2f} {t_detect - t_grey - t_seg:>7.2f} "
               f"{t_solve:>6.2f} {t_total:>6.2f}")

@@ -3,7 +3,7 @@
 Renders random bench poses of the ``paper`` target and approach frames of the
 ``landing`` target, each clean and with six sets of image effects (read
 noise 3-25 DN, gain 0.45 and 1.4, motion blur from 4-20 ms exposures at a
-random camera rate), runs :func:`landsim.vision.detect.detect_markers` on
+random camera rate), runs :func:`landsim.vision.decode.detect_markers` on
 every frame and checks each decoded marker against the true projection of
 its centre. Prints, per target and overall: frames, markers decoded, wrong
 IDs (a decoded centre more than 20 px from the claimed marker's true
@@ -33,7 +33,7 @@ from landsim.sensing import camera as cam  # noqa: E402
 from landsim.sensing.render import Renderer  # noqa: E402
 from landsim.io.reproduce import BenchCase, bench_pose  # noqa: E402
 from landsim.target import load_target  # noqa: E402
-from landsim.vision.detect import detect_markers  # noqa: E402
+from landsim.vision import detect_markers  # noqa: E402
 
 EFFECTS = (
     None,

@@ -19,7 +19,7 @@ from landsim.sensing.views import approach_view
 from landsim.io.reproduce import BenchCase, bench_pose
 from landsim.target import load_target
 from landsim.vision import attitude_from_camera
-from landsim.vision.detect import (
+from landsim.vision import (
     Detection,
     DetectorConfig,
     PoseFailure,
@@ -371,7 +371,7 @@ def test_polygon_stats_match_opencv(paper, paper_renderer):
     contour by contour, on the contours of a rendered frame."""
     import cv2
 
-    from landsim.vision.detect import _polygon_stats, _to_grey
+    from landsim.vision.segment import polygon_stats as _polygon_stats, to_grey as _to_grey
 
     _, _, _, image = _bench(paper, paper_renderer, *BENCH_POSES[0])
     _, binary = cv2.threshold(_to_grey(image), 128, 1, cv2.THRESH_BINARY)
@@ -388,7 +388,8 @@ def test_polygon_stats_match_opencv(paper, paper_renderer):
 
 
 def test_fit_homography_exact_and_degenerate():
-    from landsim.vision.detect import _RING, _START, _apply_h, _fit_homography
+    from landsim.vision.decode import _RING, _START
+    from landsim.vision.geometry import apply_h as _apply_h, fit_homography as _fit_homography
 
     H = np.array([[30.0, 2.0, 400.0], [1.0, 25.0, 300.0], [1e-3, 2e-3, 1.0]])
     src = np.vstack([[0.0, 0.0], _START, _RING[[0, 2, 5, 9]]])

@@ -24,68 +24,21 @@ roll right, rudder + = yaw right (nose wheel), throttle < 0 = brakes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from landsim.control.laws import AutopilotGains, GlidePathReference, InnerLoops, clip, wheel_height_m
 from landsim.world.dynamics import Controls
 from landsim.scenario import Scenario
 from landsim.state import NavState
 
-__all__ = ["AutopilotGains", "BaselineAutopilot"]
+__all__ = ["AutopilotGains", "BaselineAutopilot", "MAIN_GEAR_A_M"]
 
+_clip = clip
 
-def _clip(v: float, lo: float, hi: float) -> float:
-    return lo if v < lo else hi if v > hi else v
-
-
-@dataclass(frozen=True)
-class AutopilotGains:
-    """Gains and settings of :class:`BaselineAutopilot` (SI, radians)."""
-
-    # pitch loop: elevator = trim - k_theta (theta_c - theta) + k_q q
-    k_theta: float = 3.0
-    k_q: float = 0.3
-    k_i_theta: float = 1.0
-    # vertical path: climb-rate command = gs * slope + k_h (h_ref - h)
-    k_h: float = 0.5  #: 1/s, on the glide path
-    k_h_flare: float = 2.5  #: 1/s, in the flare
-    k_gamma: float = 1.0  #: pitch per flight-path error
-    k_i_gamma: float = 0.5
-    # airspeed: throttle PI
-    k_v: float = 0.08
-    k_i_v: float = 0.04
-    # lateral: course field, bank, roll
-    course_max_rad: float = math.radians(35.0)
-    course_scale_m: float = 12.0
-    k_i_y: float = 0.002  #: rad of course per m*s of integrated lateral error
-    k_chi: float = 2.0  #: bank per course error
-    k_phi: float = 1.4
-    k_p: float = 0.12
-    bank_max_rad: float = math.radians(30.0)
-    bank_max_low_rad: float = math.radians(10.0)  #: below LOW_HEIGHT_M (wingtip clearance)
-    low_height_m: float = 5.0
-    # flare: exponential of length flare_length_m ending at the aim point with a
-    # touchdown slope of final_slope (sink = ground speed * final_slope)
-    flare_length_m: float = 18.0
-    final_slope: float = 0.035
-    flare_speed_drop_mps: float = 1.5  #: commanded airspeed reduction in the flare
-    touchdown_x_m: float = 1.5  #: where the flare curve meets the ground (W x)
-    # roll-out
-    k_roll_ground: float = 4.0
-    k_p_ground: float = 0.3
-    k_i_roll_ground: float = 4.0
-    k_steer_y: float = 0.15
-    k_steer_psi: float = 1.5
-    k_steer_r: float = 0.3
-    # Trim table of the X8 (JSBSim longitudinal trim of aircraft/x8 at 4.11 kg,
-    # sea level; see trim_table() below): the integrators start from it.
-    trim_airspeed_mps: tuple = (12.5, 13.0, 14.0, 15.0, 16.0)
-    trim_elevator: tuple = (-0.308, -0.261, -0.182, -0.118, -0.066)
-    trim_alpha_deg: tuple = (7.39, 6.70, 5.52, 4.56, 3.80)
-    #: throttle to hold a 5 deg descent, and its change per degree of shallower path
-    trim_throttle_5deg: float = 0.008
-    trim_throttle_per_deg: float = 0.017
+#: The X8's main-wheel contact point relative to the CG in the body frame
+#: (x fwd, y right, z down), uncompressed (aircraft/x8), m.
+MAIN_GEAR_A_M = (-0.12, 0.0, 0.26)
 
 
 class BaselineAutopilot:
@@ -100,30 +53,22 @@ class BaselineAutopilot:
 
     DT_S = 1.0 / 120.0
 
-    def __init__(self, *, gains: AutopilotGains | None = None, main_gear_A_m=(-0.12, 0.0, 0.26)):
+    def __init__(self, *, gains: AutopilotGains | None = None, main_gear_A_m=MAIN_GEAR_A_M):
         self.gains = gains if gains is not None else AutopilotGains()
         self.main_gear_A_m = tuple(float(v) for v in main_gear_A_m)
+        self.loops = InnerLoops(self.gains)
         self._scenario: Scenario | None = None
 
     # ------------------------------------------------------------------
     def reset(self, scenario: Scenario) -> None:
         g = self.gains
         self._scenario = scenario
-        self._gp = math.radians(scenario.approach.glide_path_deg)
-        self._tan_gp = math.tan(self._gp)
         self._v_ref = scenario.approach.airspeed_mps
-        self._i_theta = float(np.interp(self._v_ref, g.trim_airspeed_mps, g.trim_elevator))
+        self.loops.reset(airspeed_mps=self._v_ref, glide_path_deg=scenario.approach.glide_path_deg)
         self._i_gamma = math.radians(float(np.interp(self._v_ref, g.trim_airspeed_mps, g.trim_alpha_deg)))
-        self._i_v = max(g.trim_throttle_5deg + (5.0 - scenario.approach.glide_path_deg) * g.trim_throttle_per_deg, 0.0)
         self._i_y = 0.0
-        # Flare curve h(x) = (h_f + c) exp(-(x - x_f) / L) - c with c = L * final_slope:
-        # slope -tan(gp) at x_f (joins the glide path), h = 0 and slope
-        # -final_slope at x = 0 (the aim point).
-        L = g.flare_length_m
-        c = L * g.final_slope
-        self._flare_c = c
-        self._h_flare = L * self._tan_gp - c
-        self._x_flare = g.touchdown_x_m - L * math.log((self._h_flare + c) / c)
+        self.height_reference = GlidePathReference(g, glide_path_deg=scenario.approach.glide_path_deg)
+        self._x_flare = self.height_reference.x_flare
         self._touched = False
         self._t_touch = 0.0
         self._last_t = None
@@ -133,14 +78,6 @@ class BaselineAutopilot:
         self._last_t = t
         return dt
 
-    def height_reference(self, x_m: float) -> tuple[float, float]:
-        """Reference wheel height (m) and its slope dh/dx at distance ``x_m`` along the runway."""
-        L = self.gains.flare_length_m
-        if x_m < self._x_flare:
-            return self._h_flare + (self._x_flare - x_m) * self._tan_gp, -self._tan_gp
-        e = (self._h_flare + self._flare_c) * math.exp(-(x_m - self._x_flare) / L)
-        return e - self._flare_c, -e / L
-
     # ------------------------------------------------------------------
     def act(self, nav: NavState) -> Controls:
         if self._scenario is None:
@@ -149,9 +86,7 @@ class BaselineAutopilot:
         dt = self._dt(nav.t_s)
         x, y, z = nav.pos_W_m
         vx, vy, vz = nav.vel_W_mps
-        gx, _, gz = self.main_gear_A_m
-        th, ph = nav.pitch_rad, nav.roll_rad
-        h_wheels = -z - (-math.sin(th) * gx + math.cos(th) * math.cos(ph) * gz)
+        h_wheels = wheel_height_m(-z, nav.pitch_rad, nav.roll_rad, self.main_gear_A_m)
         p, q, r = nav.rate_A_radps
         gs = math.hypot(vx, vy)
         if nav.on_ground and not self._touched:
@@ -172,15 +107,11 @@ class BaselineAutopilot:
         theta_c = _clip(self._i_gamma + gamma_c + g.k_gamma * e_gamma, math.radians(-15), math.radians(15))
 
         # ---- pitch loop -> elevator (+ = nose down)
-        e_theta = theta_c - nav.pitch_rad
-        self._i_theta = _clip(self._i_theta - g.k_i_theta * e_theta * dt, -0.6, 0.6)
-        elevator = self._i_theta - g.k_theta * e_theta + g.k_q * q
+        elevator = self.loops.elevator(theta_c, nav.pitch_rad, q, dt)
 
         # ---- airspeed -> throttle
         v_c = self._v_ref - (g.flare_speed_drop_mps if flaring else 0.0)
-        e_v = v_c - nav.airspeed_mps
-        self._i_v = _clip(self._i_v + g.k_i_v * e_v * dt, 0.0, 1.0)
-        throttle = _clip(self._i_v + g.k_v * e_v, 0.0, 1.0)
+        throttle = self.loops.throttle(v_c, nav.airspeed_mps, dt)
 
         # ---- lateral: course field on the centre line
         self._i_y = _clip(self._i_y + y * dt, -200.0, 200.0)
@@ -189,13 +120,8 @@ class BaselineAutopilot:
         e_chi = (chi_c - chi + math.pi) % (2 * math.pi) - math.pi
         bank_max = g.bank_max_low_rad if h_wheels < g.low_height_m else g.bank_max_rad
         phi_c = _clip(g.k_chi * e_chi, -bank_max, bank_max)
-        aileron = g.k_phi * (phi_c - nav.roll_rad) - g.k_p * p
-        return Controls(
-            elevator=_clip(elevator, -1.0, 1.0),
-            aileron=_clip(aileron, -1.0, 1.0),
-            rudder=0.0,
-            throttle=throttle,
-        )
+        aileron = self.loops.aileron(phi_c, nav.roll_rad, p)
+        return Controls(elevator=elevator, aileron=aileron, rudder=0.0, throttle=throttle)
 
     def _rollout(self, nav: NavState, dt: float) -> Controls:
         g = self.gains

@@ -282,7 +282,7 @@ class ApproachEnv(gym.Env):
 
     ``h_ref(x)`` is the baseline autopilot's reference for the main wheels: the
     glide path to the aim point joined smoothly to an exponential flare that
-    touches down just past it (``policies/baseline.py``, ``height_reference``).
+    touches down just past it (:class:`landsim.control.laws.GlidePathReference`).
     The approach airspeed is the scenario's ``[approach] airspeed_mps`` as
     randomised for the episode.
 
@@ -631,7 +631,7 @@ class ApproachEnv(gym.Env):
             x_m=log["x_m"],
             height_m=log["height_m"],
             y_m=log["y_m"],
-            reference=lambda x: self.interface.reference.height_reference(x)[0],
+            reference=lambda x: self.interface.height_reference(x)[0],
             runway_x_m=(sim.threshold_x_m, sim.runway_end_x_m),
             runway_half_width_m=sim.scenario.runway.width_m / 2.0,
             title=f"{sim.scenario.name}  t = {log['t_s'][-1]:.1f} s  {sim.outcome.value}",

@@ -20,7 +20,7 @@ No Gymnasium here: numpy and the core loop's types only.
 The glide-path reference is the baseline autopilot's ``h_ref(x)`` (glide path
 joined to its exponential flare, for the main wheels), and the attitude mode's
 inner loops use the baseline's gains and trim tables; both come from
-:class:`landsim.control.baseline.BaselineAutopilot` with its default gains,
+:mod:`landsim.control.laws` with the default :class:`AutopilotGains`,
 imported (never loaded from ``policies/``), so that a user's edit of a
 controller file cannot change what an agent observes. A change of those
 defaults changes the observation: bump :data:`OBSERVATION_VERSION` (a test
@@ -34,7 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landsim.control.baseline import BaselineAutopilot
+from landsim.control.baseline import MAIN_GEAR_A_M
+from landsim.control.laws import AutopilotGains, GlidePathReference, InnerLoops, wheel_height_m
 from landsim.world.dynamics import Controls
 from landsim.scenario import Scenario
 from landsim.state import NavState
@@ -185,33 +186,31 @@ class ApproachInterface:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode = {action_mode!r}: use one of {', '.join(map(repr, ACTION_MODES))}")
         self.action_mode = action_mode
-        #: the baseline autopilot with its default gains: its h_ref(x), wheel
-        #: geometry, inner-loop gains and trim tables (landsim.control.baseline)
-        self.reference = BaselineAutopilot()
+        #: the laws shared with the baseline autopilot, with its default gains
+        self.gains = AutopilotGains()
+        self.loops = InnerLoops(self.gains)
+        #: h_ref(x) of the episode (set by reset)
+        self.height_reference: GlidePathReference | None = None
         self._scenario: Scenario | None = None
 
     def reset(self, scenario: Scenario) -> None:
         """Start an episode of ``scenario`` (as randomised for it)."""
         self._scenario = scenario
-        self.reference.reset(scenario)
+        self.height_reference = GlidePathReference(self.gains, glide_path_deg=scenario.approach.glide_path_deg)
         self._v_app = float(scenario.approach.airspeed_mps)
         self._dt0 = 1.0 / scenario.sensors.control_hz
-        g = self.reference.gains
         # Inner-loop integrators start where the baseline's do: its trim tables.
-        self._i_theta = float(np.interp(self._v_app, g.trim_airspeed_mps, g.trim_elevator))
-        self._i_v = max(g.trim_throttle_5deg + (5.0 - scenario.approach.glide_path_deg) * g.trim_throttle_per_deg, 0.0)
+        self.loops.reset(airspeed_mps=self._v_app, glide_path_deg=scenario.approach.glide_path_deg)
         self._last_t: float | None = None
 
     # ------------------------------------------------------------ observation
     def wheel_height_m(self, nav: NavState) -> float:
         """Height of the main wheels above the runway (the baseline's flare height)."""
-        gx, _, gz = self.reference.main_gear_A_m
-        th, ph = nav.pitch_rad, nav.roll_rad
-        return -float(nav.pos_W_m[2]) - (-math.sin(th) * gx + math.cos(th) * math.cos(ph) * gz)
+        return wheel_height_m(-float(nav.pos_W_m[2]), nav.pitch_rad, nav.roll_rad, MAIN_GEAR_A_M)
 
     def glide_path_error_m(self, nav: NavState) -> float:
         """Main-wheel height above the reference h_ref(x)."""
-        h_ref, _ = self.reference.height_reference(float(nav.pos_W_m[0]))
+        h_ref, _ = self.height_reference(float(nav.pos_W_m[0]))
         return self.wheel_height_m(nav) - h_ref
 
     def observe(self, nav: NavState) -> np.ndarray:
@@ -271,20 +270,11 @@ class ApproachInterface:
             return Controls(float(action[0]), float(action[1]), float(action[2]), float(action[3]))
         dt = self._dt0 if self._last_t is None else max(nav.t_s - self._last_t, 0.0)
         self._last_t = nav.t_s
-        g = self.reference.gains
         p, q, _ = nav.rate_A_radps
-        # Pitch loop (the baseline's): elevator = I - k_theta (theta_c - theta) + k_q q, + = nose down.
-        theta_c = PITCH_CMD_MAX_RAD * float(action[0])
-        e_theta = theta_c - nav.pitch_rad
-        self._i_theta = _clip(self._i_theta - g.k_i_theta * e_theta * dt, -0.6, 0.6)
-        elevator = _clip(self._i_theta - g.k_theta * e_theta + g.k_q * float(q), -1.0, 1.0)
-        # Roll loop (the baseline's): aileron = k_phi (phi_c - phi) - k_p p.
-        phi_c = ROLL_CMD_MAX_RAD * float(action[1])
-        aileron = _clip(g.k_phi * (phi_c - nav.roll_rad) - g.k_p * float(p), -1.0, 1.0)
-        # Speed loop (the baseline's PI, integrator in 0..1); the output may go
-        # below 0 -- brakes -- when much faster than commanded (on the ground).
-        v_c = self._v_app * (1.0 + float(action[2]))
-        e_v = v_c - nav.airspeed_mps
-        self._i_v = _clip(self._i_v + g.k_i_v * e_v * dt, 0.0, 1.0)
-        throttle = _clip(self._i_v + g.k_v * e_v, -1.0, 1.0)
+        # The baseline's inner loops (landsim.control.laws.InnerLoops): pitch -> elevator,
+        # roll -> aileron, airspeed -> throttle; the throttle may go below 0 -- brakes --
+        # when much faster than commanded (on the ground).
+        elevator = self.loops.elevator(PITCH_CMD_MAX_RAD * float(action[0]), nav.pitch_rad, float(q), dt)
+        aileron = self.loops.aileron(ROLL_CMD_MAX_RAD * float(action[1]), nav.roll_rad, float(p))
+        throttle = self.loops.throttle(self._v_app * (1.0 + float(action[2])), nav.airspeed_mps, dt, lowest=-1.0)
         return Controls(elevator=elevator, aileron=aileron, rudder=float(action[3]), throttle=throttle)

@@ -42,9 +42,9 @@ Experiments
 (d) the six positions of Table 5 (roll ~ 0, pitch -15 .. -40).
 
 Each case is rendered (``landsim.sensing.render``, default lighting, no image
-effects), measured with :func:`landsim.vision.detect.detect_markers` and
-:func:`landsim.vision.detect.solve_detections` (that is,
-:func:`~landsim.vision.detect.measure_pose`), and the attitude obtained from
+effects), measured with :func:`landsim.vision.decode.detect_markers` and
+:func:`landsim.vision.pose.solve_detections` (that is,
+:func:`~landsim.vision.pose.measure_pose`), and the attitude obtained from
 the camera rotation with the paper's eq. 10-14
 (:func:`landsim.vision.attitude_from_camera`) for two solvers: ``rac`` (the
 paper's radial-alignment method, closed form) and ``refined`` (its
@@ -219,7 +219,7 @@ def bench_pose(target, case: BenchCase, *, frame_share: float = FRAME_SHARE):
 def _measure(renderer, target, case: BenchCase) -> dict:
     from landsim.sensing.camera import project_points
     from landsim.vision import attitude_from_camera
-    from landsim.vision.detect import detect_markers, solve_detections
+    from landsim.vision import detect_markers, solve_detections
 
     pose, intr, R_CA, d = bench_pose(target, case)
     image = renderer.render_pose(pose=pose, intrinsics=intr)

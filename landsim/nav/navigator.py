@@ -288,7 +288,7 @@ class Navigator:
 
     # ------------------------------------------------------------ internals
     def _measure(self, frame) -> VisionFix | None:
-        from landsim.vision.detect import detect_markers, solve_detections
+        from landsim.vision import detect_markers, solve_detections
 
         cfg = self.config
         if self.vision == "fast":

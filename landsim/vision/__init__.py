@@ -28,18 +28,19 @@ __all__ = [
     "attitude_from_camera",
 ]
 
-# Detection and decoding of the coded markers in an image, pose from them
-# (detect), and the fast mode that replaces rendering + detection (fast).
-from landsim.vision.detect import (  # noqa: E402
+# The coded markers in an image, along the data path: value types (detection),
+# image to candidate discs (segment), ring codes to IDs (decode), plane
+# geometry (geometry), pose from the decoded markers (pose); and the fast mode
+# that replaces rendering + detection (fast).
+from landsim.vision.decode import detect_markers  # noqa: E402
+from landsim.vision.detection import (  # noqa: E402
     Detection,
     DetectorConfig,
     PoseFailure,
     PoseMeasurement,
-    detect_markers,
-    disc_ellipse_centres_px,
-    measure_pose,
-    solve_detections,
 )
+from landsim.vision.geometry import disc_ellipse_centres_px  # noqa: E402
+from landsim.vision.pose import measure_pose, solve_detections  # noqa: E402
 from landsim.vision.fast import (  # noqa: E402
     CALIBRATED_NOISE,
     FastVision,

@@ -14,23 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from landsim import validate
 from landsim.frames import R_to_euler
 
 __all__ = ["attitude_from_camera"]
-
-
-def _as_rotation(R, name: str, tol: float) -> np.ndarray:
-    try:
-        a = np.asarray(R, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a (3, 3) rotation matrix") from exc
-    if a.shape != (3, 3):
-        raise ValueError(f"{name} must have shape (3, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    if np.max(np.abs(a.T @ a - np.eye(3))) > tol or np.linalg.det(a) < 0.0:
-        raise ValueError(f"{name} is not a proper rotation matrix (orthonormal, det +1) within {tol}")
-    return a
 
 
 def attitude_from_camera(R_CW, R_CA, *, tol: float = 1e-6) -> tuple[float, float, float]:
@@ -56,10 +43,9 @@ def attitude_from_camera(R_CW, R_CA, *, tol: float = 1e-6) -> tuple[float, float
         ValueError: if either matrix is not a finite proper rotation, or
             ``tol`` is not positive.
     """
-    if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a positive number, got {tol!r}")
-    R_CW = _as_rotation(R_CW, "R_CW", tol)
-    R_CA = _as_rotation(R_CA, "R_CA", tol)
+    tol = validate.positive(tol, "tol")
+    R_CW = validate.rotation(R_CW, "R_CW", tol=tol)
+    R_CA = validate.rotation(R_CA, "R_CA", tol=tol)
     R = R_CW.T @ R_CA  # eq. 10-11: R_{a-w} = R_{w-c}^-1 R_{a-c}
     R31 = float(np.clip(R[2, 0], -1.0, 1.0))
     if abs(R31) > 1.0 - 1e-12:  # gimbal lock: cos(pitch) = 0

@@ -1,11 +1,11 @@
 """Fast mode: marker detections from the exact projection plus calibrated
 pixel noise, instead of rendering and image processing.
 
-:class:`FastVision` returns what :func:`landsim.vision.detect.detect_markers`
-returns for a rendered frame -- one :class:`~landsim.vision.detect.Detection`
+:class:`FastVision` returns what :func:`landsim.vision.decode.detect_markers`
+returns for a rendered frame -- one :class:`~landsim.vision.detection.Detection`
 per decodable marker, whose ``uv_px`` / ``uv_ellipse_px`` is the centre of
 the centre disc's *image ellipse* (not the projected marker centre) -- so
-that both feed :func:`landsim.vision.detect.solve_detections` the same way
+that both feed :func:`landsim.vision.pose.solve_detections` the same way
 (which removes the ellipse-centre offset). Per marker:
 
 * decodable iff the whole marker (outer circle, 48 points) projects inside
@@ -18,7 +18,7 @@ that both feed :func:`landsim.vision.detect.solve_detections` the same way
   is slightly conservative (e.g. 8 markers at 30 m where the detector reads
   13);
 * ``uv_ellipse_px`` = exact image-conic centre of the disc
-  (:func:`~landsim.vision.detect.disc_ellipse_centres_px`) + Gaussian noise
+  (:func:`~landsim.vision.geometry.disc_ellipse_centres_px`) + Gaussian noise
   ``N(0, sigma^2 I)`` drawn from the Generator passed in, with ``sigma``
   from :class:`PixelNoiseModel` as a function of the disc's image size.
 
@@ -58,7 +58,8 @@ import numpy as np
 
 from landsim.sensing.camera import CameraPose, Intrinsics, project_points
 from landsim.target import Target
-from landsim.vision.detect import Detection, disc_ellipse_centres_px
+from landsim.vision.detection import Detection
+from landsim.vision.geometry import disc_ellipse_centres_px
 
 __all__ = [
     "minor_axes_px",
@@ -352,7 +353,7 @@ def calibrate_pixel_noise(
     from landsim.sensing.camera import ImageEffectsConfig, apply_image_effects
     from landsim.sensing.render import Renderer
     from landsim.target import load_target
-    from landsim.vision.detect import detect_markers
+    from landsim.vision.decode import detect_markers
 
     if not (np.isfinite(read_noise_std_dn) and read_noise_std_dn >= 0.0):
         raise ValueError(f"read_noise_std_dn must be >= 0, got {read_noise_std_dn!r}")

@@ -32,7 +32,9 @@ import functools
 
 import numpy as np
 
+from landsim import validate
 from landsim.frames import cross3, is_rotation, rotvec_to_R
+from landsim.vision.geometry import project_plane
 
 __all__ = [
     "solve_rac",
@@ -43,69 +45,18 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------
-# small rotation helpers (exp / log map of SO(3))
-# --------------------------------------------------------------------------
-
-
-# --------------------------------------------------------------------------
 # input validation
 # --------------------------------------------------------------------------
 
 
-def _as_vector(x, n: int, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be {n} numbers") from exc
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have {n} elements, got shape {np.shape(x)}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a}")
-    return a
-
-
-def _as_matrix(x, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a (3, 3) array") from exc
-    if a.shape != (3, 3):
-        raise ValueError(f"{name} must have shape (3, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a
-
-
-def _as_points(x, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be an (N, 2) array of numbers") from exc
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise ValueError(f"{name} must have shape (N, 2), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return a
-
-
-def _positive(x, name: str) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a positive number, got {x!r}") from exc
-    if not (np.isfinite(v) and v > 0.0):
-        raise ValueError(f"{name} must be a positive finite number, got {x!r}")
-    return v
-
-
 def _check_correspondences(world_xy, image_uv, principal_point, min_points: int = 5):
-    W = _as_points(world_xy, "world_xy")
-    I = _as_points(image_uv, "image_uv")
+    W = validate.points2(world_xy, "world_xy")
+    I = validate.points2(image_uv, "image_uv")
     if W.shape[0] != I.shape[0]:
         raise ValueError(f"world_xy has {W.shape[0]} points but image_uv has {I.shape[0]}")
     if W.shape[0] < min_points:
         raise ValueError(f"need at least {min_points} points, got {W.shape[0]}")
-    pp = _as_vector(principal_point, 2, "principal_point")
+    pp = validate.vector(principal_point, 2, "principal_point")
     return W, I, pp
 
 
@@ -151,15 +102,14 @@ def project(world_xy, R_CW, t_CW, f_px, principal_point) -> np.ndarray:
         ValueError: on bad shapes, non-finite input, ``f_px <= 0`` or a point
             not in front of the camera (z_C <= 0).
     """
-    W = _as_points(world_xy, "world_xy")
-    R = _as_matrix(R_CW, "R_CW")
-    t = _as_vector(t_CW, 3, "t_CW")
-    f = _positive(f_px, "f_px")
-    pp = _as_vector(principal_point, 2, "principal_point")
-    P = W @ R[:, :2].T + t
-    if np.any(P[:, 2] <= 0.0):
+    W = validate.points2(world_xy, "world_xy")
+    R = validate.matrix33(R_CW, "R_CW")
+    t = validate.vector(t_CW, 3, "t_CW")
+    f = validate.positive(f_px, "f_px")
+    pp = validate.vector(principal_point, 2, "principal_point")
+    if np.any(W @ R[2, :2] + t[2] <= 0.0):
         raise ValueError("a point is behind (or in the plane of) the camera: z_C <= 0")
-    return f * P[:, :2] / P[:, 2:3] + pp
+    return project_plane(W, R, t, f, pp)
 
 
 # --------------------------------------------------------------------------
@@ -214,10 +164,10 @@ def solve_rac(
             no solution with the target in front of the camera and f > 0.
     """
     W, I, pp = _check_correspondences(world_xy, image_uv, principal_point)
-    pp_radius_px = _positive(pp_radius_px, "pp_radius_px")
-    min_layout_ratio = _positive(min_layout_ratio, "min_layout_ratio")
-    rank_tol = _positive(rank_tol, "rank_tol")
-    max_null_ratio = _positive(max_null_ratio, "max_null_ratio")
+    pp_radius_px = validate.positive(pp_radius_px, "pp_radius_px")
+    min_layout_ratio = validate.positive(min_layout_ratio, "min_layout_ratio")
+    rank_tol = validate.positive(rank_tol, "rank_tol")
+    max_null_ratio = validate.positive(max_null_ratio, "max_null_ratio")
     _check_layout(W, min_layout_ratio)
 
     # Image coordinates relative to the principal point (Tsai's X_d, Y_d; the
@@ -499,12 +449,12 @@ def solve_refined(
     """
     W, I, pp = _check_correspondences(world_xy, image_uv, principal_point)
     if pixel_sigma is not None:
-        pixel_sigma = _positive(pixel_sigma, "pixel_sigma")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        pixel_sigma = validate.positive(pixel_sigma, "pixel_sigma")
+    if not validate.is_int(max_iter) or max_iter < 1:
         raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
-    max_cond = _positive(max_cond, "max_cond")
+    max_cond = validate.positive(max_cond, "max_cond")
     if gate_probability is not None:
-        gate_probability = _positive(gate_probability, "gate_probability")
+        gate_probability = validate.positive(gate_probability, "gate_probability")
         if gate_probability >= 1.0:
             raise ValueError(f"gate_probability must be in (0, 1), got {gate_probability!r}")
 
@@ -619,7 +569,7 @@ def solve_pnp_known_f(world_xy, image_uv, f_px, principal_point):
     import cv2
 
     W, I, pp = _check_correspondences(world_xy, image_uv, principal_point, min_points=4)
-    f = _positive(f_px, "f_px")
+    f = validate.positive(f_px, "f_px")
     obj = np.column_stack([W, np.zeros(W.shape[0])])
     K = np.array([[f, 0.0, pp[0]], [0.0, f, pp[1]], [0.0, 0.0, 1.0]])
     try:
