@@ -13,19 +13,60 @@ Verbs:
         rerun the paper's bench experiments (Tables 2-5, Figures 6-10) on rendered images
 
 Exit status: 0 on success (whatever the landing outcome), 2 on bad input
-(scenario, arguments), 1 on an unexpected error, 130 when interrupted.
+(scenario, arguments, an output path that cannot be written, a controller
+that cannot be loaded), 1 on an unexpected error, 130 when interrupted with
+Ctrl-C (SIGINT) and 143 when stopped with SIGTERM (what ``timeout``, CI and
+container runtimes send). SIGTERM is handled like Ctrl-C: ``run`` still
+writes summary.json (``"outcome": "interrupted"``) and finishes its
+recording; ``replay --web`` stops its viewer process.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as _dt
+import errno
+import os
+import signal
 import sys
+import tempfile
+import threading
 from pathlib import Path
 
 __all__ = ["main"]
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_TERMINATED = 128 + int(signal.SIGTERM)  # 143
+
+
+class _Terminated(BaseException):
+    """Raised in the main thread by the first SIGTERM; a BaseException, like
+    KeyboardInterrupt, so that no ``except Exception`` swallows it."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    """While inside, the first SIGTERM raises :class:`_Terminated`; later ones
+    are ignored, so that what was flown is still written. Signal handlers can
+    only be set in the main thread: elsewhere this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired = False
+
+    def handler(signum, frame):
+        nonlocal fired
+        if not fired:
+            fired = True
+            raise _Terminated
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,24 +90,105 @@ def _default_out(scenario: str, seed: int) -> Path:
     return out
 
 
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or its closest ancestor that exists."""
+    while not path.exists() and path.parent != path:
+        path = path.parent
+    return path
+
+
+def _cannot_make_in(folder: Path, what: str) -> str | None:
+    """Why ``what`` ("file" or "folder") cannot be made in the existing folder
+    ``folder``, or None. Tries it: makes a hidden temporary one and removes it."""
+    try:
+        if what == "folder":
+            os.rmdir(tempfile.mkdtemp(prefix=".landsim-check-", dir=folder))
+        else:
+            fd, tmp = tempfile.mkstemp(prefix=".landsim-check-", dir=folder)
+            os.close(fd)
+            os.unlink(tmp)
+    except OSError as exc:
+        if exc.errno == errno.ENOENT:  # the folder exists: a file system such as /proc that takes no new entries
+            return "this file system does not take new files or folders"
+        return exc.strerror or str(exc)
+    return None
+
+
+def _folder_problem(path: Path) -> str | None:
+    """What is wrong with ``path`` as an output folder (to be created with its
+    parents if missing), or None. Creates nothing."""
+    try:
+        if path.exists():
+            if not path.is_dir():
+                return "exists and is not a folder; give a folder path"
+            why = _cannot_make_in(path, "file")
+            return None if why is None else f"cannot write into this folder ({why})"
+        base = _nearest_existing(path.parent)
+        if not base.is_dir():
+            return f"'{base}' is a file, not a folder"
+        why = _cannot_make_in(base, "folder")
+        return None if why is None else f"cannot create a folder in '{base}' ({why})"
+    except OSError as exc:
+        return exc.strerror or str(exc)
+
+
+def _file_problem(path: Path, *, new_folder: Path | None = None) -> str | None:
+    """What is wrong with ``path`` as an output file, or None. Its folder must
+    exist, unless it is ``new_folder`` (an output folder checked and created
+    by the caller). Creates nothing."""
+    try:
+        if path.is_dir():
+            return "is a folder; give a file name"
+        parent = path.parent
+        if new_folder is not None and os.path.abspath(parent) == os.path.abspath(new_folder) and not parent.exists():
+            return None
+        if not parent.exists():
+            base = _nearest_existing(parent)
+            if not base.is_dir():
+                return f"'{base}' is a file, not a folder"
+            return f"folder '{parent}' does not exist; create it first"
+        if not parent.is_dir():
+            return f"'{parent}' is a file, not a folder"
+        why = _cannot_make_in(parent, "file")
+        return None if why is None else f"cannot write into folder '{parent}' ({why})"
+    except OSError as exc:
+        return exc.strerror or str(exc)
+
+
 def _cmd_run(args) -> int:
     from landsim.controllers import load_controller
-    from landsim.scenario import ScenarioError, load_scenario
+    from landsim.scenario import ScenarioError, check_occluded_markers, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as exc:
         return _fail(str(exc))
+    if scenario.faults.occluded_markers:
+        from landsim.target import load_target
+
+        try:
+            check_occluded_markers(scenario, load_target(scenario.runway.target).marker_ids)
+        except ScenarioError as exc:
+            return _fail(f"scenario '{scenario.name}': {exc}")
+        except ValueError as exc:  # the target itself cannot be loaded
+            return _fail(f"scenario '{scenario.name}': [runway] target = {scenario.runway.target!r}: {exc}")
     seed = scenario.seed if args.seed is None else args.seed
     if seed < 0:
         return _fail(f"--seed {seed}: the seed must be a non-negative integer")
     try:
         controller = load_controller(args.controller)
     except ValueError as exc:
-        return _fail(f"--controller: {exc}")
+        return _fail(f"--controller {args.controller}: {exc}")
     out = Path(args.out) if args.out else _default_out(scenario.name, seed)
-    if out.exists() and not out.is_dir():
-        return _fail(f"--out {out}: exists and is not a folder; give a folder path")
+    # every output path is checked before anything is created
+    problem = _folder_problem(out)
+    if problem:
+        return _fail(f"--out {out}: {problem}")
+    if args.record:
+        record = Path(args.record)
+        problem = "must end in .rrd" if record.suffix != ".rrd" else _file_problem(record, new_folder=out)
+        if problem:
+            return _fail(f"--record {record}: {problem}")
 
     from tqdm import tqdm
 
@@ -83,7 +205,12 @@ def _cmd_run(args) -> int:
     except TrimError as exc:
         sim.close()
         return _fail(f"scenario '{scenario.name}': {exc}")
-    out.mkdir(parents=True, exist_ok=True)
+    made_out = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        sim.close()
+        return _fail(f"--out {out}: cannot create the folder ({exc.strerror or exc})")
     recorder = None
     if args.record:
         from landsim.io.recorder import Recorder
@@ -91,9 +218,12 @@ def _cmd_run(args) -> int:
         try:
             recorder = Recorder(args.record, scenario=scenario, target=sim.camera.target if sim.camera else None,
                                 recording_name=f"{scenario.name} seed {seed}")
-        except ValueError as exc:
+        except (ValueError, OSError) as exc:
             sim.close()
-            return _fail(f"--record {args.record}: {exc}")
+            if made_out:
+                with contextlib.suppress(OSError):
+                    out.rmdir()  # only if still empty
+            return _fail(f"--record {args.record}: {exc.strerror if isinstance(exc, OSError) and exc.strerror else exc}")
     renders = sim.camera is not None and sim.camera.renders
     frames = None
     if renders:
@@ -129,7 +259,10 @@ def _cmd_run(args) -> int:
         sim.run(controller, progress=progress, on_frame=frames, on_step=record if recorder else None, reset=False)
     except KeyboardInterrupt:
         sim.interrupt("interrupted by the user (Ctrl-C)")
-        status = 130
+        status = EXIT_INTERRUPTED
+    except _Terminated:
+        sim.interrupt("terminated by SIGTERM")
+        status = EXIT_TERMINATED
     except Exception as exc:  # keep what was flown, then report the error
         sim.interrupt(f"stopped by an error: {type(exc).__name__}: {exc}")
         status, error = 1, exc
@@ -176,6 +309,15 @@ def _cmd_replay(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from landsim.io import reproduce
+
+    problem = _folder_problem(Path(args.out))
+    if problem:
+        return _fail(f"--out {args.out}: {problem}")
+    return reproduce.main(args)
+
+
 def _cmd_scenarios(args) -> int:
     from landsim.scenario import builtin_scenarios, load_scenario, schema_text
 
@@ -196,10 +338,15 @@ def _cmd_target(args) -> int:
         print("built-in targets: " + ", ".join(builtin_target_names()))
         return 0 if args.list else _fail("give a target NAME (or --list), e.g. `python -m landsim target paper --out paper.pdf`")
     out = Path(args.out) if args.out else Path(f"{Path(args.name).stem}_sheet.pdf")
+    problem = _file_problem(out)
+    if problem:
+        return _fail(f"--out {out}: {problem}" + (f", e.g. {out / Path(args.name).stem}_sheet.pdf" if out.is_dir() else ""))
     try:
         path = write_sheet(args.name, out, scale=args.scale, dpi=args.dpi)
     except ValueError as exc:
         return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"--out {out}: cannot write the sheet ({exc.strerror or exc})")
     print(f"wrote {path}")
     return 0
 
@@ -213,7 +360,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", default="nominal", help="built-in scenario name or path of a .toml file (default: nominal)")
     p.add_argument("--seed", type=int, default=None, help="run seed (default: the scenario's, 0 unless it says otherwise)")
     p.add_argument("--out", default=None, help="output folder (default: a new folder under ./landsim-runs/)")
-    p.add_argument("--controller", default="baseline", help="controller name in policies/ or path of a .py file (default: baseline)")
+    p.add_argument("--controller", default="baseline",
+                   help="controller name in policies/, path of a .py file defining make_controller(), or of a "
+                        "Stable-Baselines3 policy .zip saved by policies/train_ppo.py (default: baseline)")
     p.add_argument("--camera", choices=("render", "frames", "off"), default="render",
                    help="render: draw camera frames in the vision phase and save a few (default); "
                         "frames: gimbal and zoom only, no images; off: no camera")
@@ -243,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="rerun the paper's static experiments on rendered images and compare")
     reproduce.add_arguments(p)
-    p.set_defaults(func=reproduce.main)
+    p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.add_argument("--schema", action="store_true", help="print the scenario file schema instead")
@@ -253,7 +402,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    with _sigterm_raises():
+        try:
+            return int(args.func(args))
+        except _Terminated:  # outside `run`'s flight (which writes its summary first): files are written atomically
+            print("landsim: terminated (SIGTERM)", file=sys.stderr)
+            return EXIT_TERMINATED
 
 
 if __name__ == "__main__":  # pragma: no cover

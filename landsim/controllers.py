@@ -31,7 +31,14 @@ def _load_module(path: Path):
         raise ValueError(f"cannot import controller file {path}")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except SyntaxError as exc:
+        del sys.modules[name]
+        raise ValueError(f"controller file '{path}' has a syntax error at line {exc.lineno}: {exc.msg}") from None
+    except Exception as exc:  # noqa: BLE001 - whatever a user's file raises at import is reported, not a traceback
+        del sys.modules[name]
+        raise ValueError(f"controller file '{path}' cannot be imported: {type(exc).__name__}: {exc}") from None
     return module
 
 
@@ -44,8 +51,9 @@ def load_controller(spec: str = DEFAULT_CONTROLLER, **kwargs):
     ``deterministic``).
 
     Raises:
-        ValueError: no such controller, the file defines no ``make_controller``,
-            or the .zip cannot be loaded (the message says why).
+        ValueError: no such controller, the file cannot be imported (a syntax
+            error, an exception at import), it defines no ``make_controller``
+            or that raises, or the .zip cannot be loaded (the message says why).
     """
     path = Path(spec)
     if path.suffix == ".zip":
@@ -71,4 +79,7 @@ def load_controller(spec: str = DEFAULT_CONTROLLER, **kwargs):
     factory = getattr(module, "make_controller", None)
     if factory is None:
         raise ValueError(f"controller file '{path}' defines no make_controller() function")
-    return factory(**kwargs)
+    try:
+        return factory(**kwargs)
+    except Exception as exc:  # noqa: BLE001 - as at import
+        raise ValueError(f"make_controller() of '{path}' raised {type(exc).__name__}: {exc}") from None

@@ -8,7 +8,12 @@ schema below is the single source of truth: the loader, the error messages and
 
 Every value is checked: an unknown key, a wrong type, a value out of range or a
 missing file raises :class:`ScenarioError` with one message that names the
-field and says how to fix it.
+field and says how to fix it. So is a combination that cannot be flown: a
+runway that ends before its aim point, a start outside the approach box
+(``[limits]``) or on the ground. The marker IDs of ``[faults]
+occluded_markers`` are checked against the target by
+:func:`check_occluded_markers` once the target is loaded (the target lives
+above this module).
 """
 
 from __future__ import annotations
@@ -41,6 +46,10 @@ __all__ = [
     "load_scenario",
     "builtin_scenarios",
     "schema_text",
+    "start_height_m",
+    "occluded_marker_ids",
+    "check_occluded_markers",
+    "START_CLEARANCE_M",
     "PHYSICS_HZ",
 ]
 
@@ -96,7 +105,14 @@ class Wind:
 
 @dataclass(frozen=True)
 class Sensors:
-    """Sensor and control rates in Hz; each must divide the physics rate (120 Hz)."""
+    """Sensor and control rates in Hz; each must divide the physics rate (120 Hz).
+
+    GNSS and camera are polled at control steps, so neither may exceed
+    ``control_hz``; the camera's period must also be a whole number of
+    control periods. A GNSS rate that does not nest with ``control_hz`` (24 Hz
+    GNSS, 40 Hz control) is kept on average: a fix is taken at the first
+    control step at or after each due time. The IMU is fed every physics step.
+    """
 
     control_hz: int = _spec(40, "Hz", "rate at which the controller is asked for new commands (held in between)", 1, PHYSICS_HZ)
     imu_hz: int = _spec(120, "Hz", "IMU sample rate", 1, PHYSICS_HZ)
@@ -221,6 +237,87 @@ def _build_section(section: str, cls: type, table: Any):
     return cls(**values)
 
 
+#: Lowest start height of the CG above the runway, m: the X8's wheels hang
+#: 0.26 m below its CG, so a start below this is on (or in) the ground.
+START_CLEARANCE_M = 1.0
+
+
+def start_height_m(approach: Approach) -> float:
+    """Height of the CG above the runway at the start, m (as ``Simulation.initial_condition`` places it)."""
+    return approach.distance_m * math.tan(math.radians(approach.glide_path_deg)) + approach.height_offset_m
+
+
+def _check_start(runway: Runway, approach: Approach, limits: Limits) -> None:
+    """Reject a runway and a start that cannot be flown: the aim point beyond the
+    runway end, a start outside the approach box or on the ground."""
+    if runway.length_m <= runway.threshold_to_aim_m:
+        raise ScenarioError(
+            f"[runway] length_m = {runway.length_m:g} m must be longer than [runway] threshold_to_aim_m = "
+            f"{runway.threshold_to_aim_m:g} m (the aim point would lie beyond the runway end): "
+            "lengthen the runway or move the aim point towards the threshold"
+        )
+    if abs(approach.lateral_offset_m) >= limits.max_lateral_m:
+        raise ScenarioError(
+            f"[approach] lateral_offset_m = {approach.lateral_offset_m:g} m starts outside the approach box "
+            f"([limits] max_lateral_m = {limits.max_lateral_m:g} m): make |lateral_offset_m| smaller than max_lateral_m"
+        )
+    h = start_height_m(approach)
+    where = (f"the start height ([approach] distance_m * tan(glide_path_deg) + height_offset_m = "
+             f"{approach.distance_m:g} * tan({approach.glide_path_deg:g} deg) {'-' if approach.height_offset_m < 0 else '+'} "
+             f"{abs(approach.height_offset_m):g} = {h:.2f} m)")
+    if h >= limits.max_height_m:
+        raise ScenarioError(
+            f"{where} is not below [limits] max_height_m = {limits.max_height_m:g} m: the approach box must be "
+            "higher than the start; raise max_height_m or start lower"
+        )
+    if h <= START_CLEARANCE_M:
+        raise ScenarioError(
+            f"{where} is at or below the ground: it must be above {START_CLEARANCE_M:g} m; "
+            "raise height_offset_m, distance_m or glide_path_deg"
+        )
+
+
+def occluded_marker_ids(faults: Faults) -> tuple[int, ...]:
+    """The IDs of ``[faults] occluded_markers``, in the order given.
+
+    Raises:
+        ScenarioError: a part that is not a non-negative ASCII integer.
+    """
+    ids = []
+    for part in filter(None, (p.strip() for p in faults.occluded_markers.split(","))):
+        if not (part.isascii() and part.isdigit()):
+            raise ScenarioError(
+                f"[faults] occluded_markers = {faults.occluded_markers!r}: {part!r} is not a marker ID; "
+                "give comma-separated integers (digits 0-9), e.g. \"21,22\""
+            )
+        ids.append(int(part))
+    return tuple(ids)
+
+
+def check_occluded_markers(scenario: Scenario, marker_ids) -> None:
+    """Check ``[faults] occluded_markers`` against the IDs of the scenario's
+    target (``[runway] target``; its ``marker_ids``: the caller loads it).
+
+    Raises:
+        ScenarioError: an ID that is not on the target (the message lists the valid ones).
+    """
+    valid = sorted(int(i) for i in marker_ids)
+    wrong = [i for i in occluded_marker_ids(scenario.faults) if i not in valid]
+    if wrong:
+        runs: list[list[int]] = []
+        for i in valid:
+            if runs and i == runs[-1][-1] + 1:
+                runs[-1].append(i)
+            else:
+                runs.append([i])
+        listed = ", ".join(f"{r[0]}-{r[-1]}" if len(r) > 2 else ", ".join(map(str, r)) for r in runs)
+        raise ScenarioError(
+            f"[faults] occluded_markers = {scenario.faults.occluded_markers!r}: "
+            f"{', '.join(map(str, wrong))} {'is' if len(wrong) == 1 else 'are'} not on the target "
+            f"{scenario.runway.target!r} ([runway] target); its marker IDs are {listed}"
+        )
+
+
 def scenario_from_dict(data: dict[str, Any], *, name: str, source: str = "") -> Scenario:
     """Validate a parsed TOML document into a :class:`Scenario`."""
     top = {"name", "description", "seed", *_SECTIONS}
@@ -245,18 +342,21 @@ def scenario_from_dict(data: dict[str, Any], *, name: str, source: str = "") -> 
                 f"[sensors] {f.name} = {getattr(sensors, f.name)} does not divide the physics rate "
                 f"({PHYSICS_HZ} Hz): use one of {', '.join(map(str, divisors))}"
             )
+    # GNSS and camera are polled once per control step (the IMU every physics step): neither can be faster
+    for key, what in (("gnss_hz", "GNSS fixes"), ("camera_hz", "camera frames")):
+        if getattr(sensors, key) > sensors.control_hz:
+            raise ScenarioError(
+                f"[sensors] {key} = {getattr(sensors, key)} is above control_hz = {sensors.control_hz}: {what} are "
+                f"taken at control steps, so at most control_hz a second; use {key} <= {sensors.control_hz} "
+                f"or raise control_hz to at least {getattr(sensors, key)}"
+            )
     if (PHYSICS_HZ // sensors.camera_hz) % (PHYSICS_HZ // sensors.control_hz):
         raise ScenarioError(
             f"[sensors] camera_hz = {sensors.camera_hz} must divide control_hz = {sensors.control_hz} "
             "(frames are taken between control steps): e.g. camera_hz = 20 with control_hz = 40"
         )
-    faults: Faults = sections["faults"]
-    for part in filter(None, (p.strip() for p in faults.occluded_markers.split(","))):
-        if not part.isdigit():
-            raise ScenarioError(
-                f"[faults] occluded_markers = {faults.occluded_markers!r}: {part!r} is not a marker ID; "
-                "give comma-separated integers, e.g. \"21,22\""
-            )
+    occluded_marker_ids(sections["faults"])  # raises on anything but comma-separated ASCII integers
+    _check_start(sections["runway"], sections["approach"], sections["limits"])
     wind: Wind = sections["wind"]
     if wind.turbulence != "none" and wind.turbulence_w20_mps == 0.0:
         raise ScenarioError(

@@ -2,8 +2,9 @@
 
 It acts through the same interface an agent uses (normalised elevator,
 aileron, rudder, throttle in [-1, 1], see ``landsim.world.dynamics.Controls``) and
-reads a ``landsim.sim.NavState`` (for now the truth; later the filter's
-estimate). Structure, outer to inner loops::
+reads a ``landsim.state.NavState``: the truth, or with ``run --estimate`` (and
+in the env by default) the filter's estimate, with the same fields.
+Structure, outer to inner loops::
 
     vertical:  height reference h_ref(x) --> climb-rate command --> flight-path command
                --> pitch command --> elevator;  airspeed error --> throttle (PI)

@@ -10,9 +10,13 @@
 
 IDs (see :class:`landsim.envs.approach.ApproachEnv` for the spec):
 
-* ``landsim/Approach-v0`` -- the camera rendered with pyrender (later with the
-  vision solver and filter in the loop); ``include_image=True`` adds the image.
-* ``landsim/ApproachFast-v0`` -- no rendering, for training at physics speed.
+* ``landsim/Approach-v0`` -- the camera rendered with pyrender at the camera
+  rate within the vision range; by default (``observation="estimate"``) the
+  detector, the vision solver and the filter run in the loop on those images.
+  ``include_image=True`` adds the image.
+* ``landsim/ApproachFast-v0`` -- no rendering, for training at physics speed:
+  the filter is fed fast-mode vision fixes (exact marker projection plus pixel
+  noise); with ``observation="truth"`` it flies without sensors.
 
 This package's ``__init__`` stays light: it imports Gymnasium and registers
 the IDs; the env module, and with it JSBSim, is imported on first use. The

@@ -42,10 +42,24 @@ def _cli_env() -> dict[str, str]:
     return dict(os.environ, RERUN_APP_ONLY="true")
 
 
+#: The first four bytes of a Rerun recording (``.rrd``): RRF2 today, RRF0/RRF1 by older versions.
+RRD_MAGICS = (b"RRF2", b"RRF1", b"RRF0")
+
+
 def _existing_rrd(path: str | os.PathLike) -> Path:
+    """``path`` if it is a file that starts like a Rerun recording (its magic bytes)."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no recording at {str(path)!r}")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except OSError as exc:
+        raise ValueError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
+    if head not in RRD_MAGICS:
+        what = "is empty" if not head else f"starts with {head!r}, not {RRD_MAGICS[0]!r}"
+        raise ValueError(f"{str(path)!r} is not a Rerun recording ({what}): give a .rrd file written by "
+                         "`python -m landsim run --record`")
     return path
 
 
@@ -53,7 +67,7 @@ def verify(path: str | os.PathLike) -> str:
     """Run ``rerun rrd verify`` on a recording; returns its report.
 
     Raises:
-        ValueError: no such file.
+        ValueError: no such file, or not a Rerun recording.
         RuntimeError: the installed Rerun cannot load the recording.
     """
     path = _existing_rrd(path)
@@ -91,7 +105,7 @@ class WebViewer:
         timeout_s: how long to wait for the viewer to come up.
 
     Raises:
-        ValueError: no such file, bad port.
+        ValueError: no such file, not a Rerun recording, bad port.
         RuntimeError: the viewer did not start.
     """
 
@@ -114,16 +128,19 @@ class WebViewer:
         #: the page to open: the web viewer, connected to the recording's server
         self.url = f"http://127.0.0.1:{self.port}/?url={self.grpc_url.replace('+', '%2B')}"
         deadline = time.monotonic() + timeout_s
-        while not (_listening(self.port) and _listening(self.grpc_port)):
-            if self._proc.poll() is not None:
-                self._log.seek(0)
-                out = self._log.read().strip()
-                self._log.close()
-                raise RuntimeError(f"the Rerun web viewer exited (status {self._proc.returncode}):\n{out}")
-            if time.monotonic() > deadline:
-                self.close()
-                raise RuntimeError(f"the Rerun web viewer did not start within {timeout_s:g} s")
-            time.sleep(0.1)
+        try:
+            while not (_listening(self.port) and _listening(self.grpc_port)):
+                if self._proc.poll() is not None:
+                    self._log.seek(0)
+                    out = self._log.read().strip()
+                    self._log.close()
+                    raise RuntimeError(f"the Rerun web viewer exited (status {self._proc.returncode}):\n{out}")
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the Rerun web viewer did not start within {timeout_s:g} s")
+                time.sleep(0.1)
+        except BaseException:  # a timeout, Ctrl-C, a signal: do not leave the server behind
+            self.close()
+            raise
 
     def wait(self) -> int:
         """Block until the viewer process ends; returns its exit status."""
@@ -165,8 +182,13 @@ def replay(path: str | os.PathLike, *, web: bool = False, port: int | None = Non
     Returns:
         the web viewer's URL (web), or the recording's path (native).
 
+    With ``block``, the viewer process is stopped however the wait ends
+    (Ctrl-C, or any exception raised in the waiting thread, such as the
+    CLI's on SIGTERM); it runs in its own session, so it would otherwise
+    outlive this process.
+
     Raises:
-        ValueError: no such file, bad port, a port for the native viewer.
+        ValueError: no such file, not a Rerun recording, bad port, a port for the native viewer.
         RuntimeError: the viewer failed to start or exited with an error.
     """
     path = _existing_rrd(path)

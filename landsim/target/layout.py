@@ -369,6 +369,8 @@ def load_target(name_or_path: str | os.PathLike) -> Target:
         path = targets_dir() / f"{name_or_path}.toml"
         if not path.is_file():
             raise ValueError(f"unknown target {str(name_or_path)!r}; built-in: {', '.join(builtin_target_names())}")
+    if path.is_dir():
+        raise ValueError(f"target file {path} is a folder: give the path of a target .toml file")
     try:
         with open(path, "rb") as f:
             data = tomllib.load(f)
@@ -376,6 +378,10 @@ def load_target(name_or_path: str | os.PathLike) -> Target:
         raise ValueError(f"target file {path} does not exist") from None
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"target file {path}: invalid TOML: {err}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"target file {path} is not a text (UTF-8 TOML) file") from None
+    except OSError as err:
+        raise ValueError(f"cannot read target file {path}: {err.strerror or err}") from None
     return target_from_dict(data, source=str(path))
 
 
@@ -451,6 +457,8 @@ def write_sheet(
         dpi=target.sheet.dpi if dpi is None else dpi,
     )
     out = Path(out_path)
+    if out.is_dir():
+        raise ValueError(f"out_path {str(out)!r} is a folder: give a file name ending in .png or .pdf")
     fmt = {".png": "PNG", ".pdf": "PDF"}.get(out.suffix.lower())
     if fmt is None:
         raise ValueError(f"out_path must end in .png or .pdf, got {str(out)!r}")
