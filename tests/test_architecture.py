@@ -25,6 +25,7 @@ RANKS = {
     "landsim.validate": 0,
     "landsim.rng": 0,
     "landsim.clock": 0,
+    "landsim.stats": 0,
     "landsim.scenario": 1,
     "landsim.world": 2,
     "landsim.target": 2,

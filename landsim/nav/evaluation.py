@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import chdtri
+from landsim.stats import chi2_quantile
 
 from landsim.frames import R_to_quat
 from landsim.frames import quat_log
@@ -74,8 +74,7 @@ def chi2_interval(dof: int, *, n_samples: int = 1, probability: float = 0.95) ->
         raise ValueError(f"probability must be a float in (0, 1), got {probability!r}")
     k = int(dof) * int(n_samples)
     a = 0.5 * (1.0 - probability)
-    # chdtri(k, p) = x with P(chi2_k > x) = p
-    return float(chdtri(k, 1.0 - a)) / n_samples, float(chdtri(k, a)) / n_samples
+    return chi2_quantile(a, k) / n_samples, chi2_quantile(1.0 - a, k) / n_samples
 
 
 @dataclass(frozen=True)

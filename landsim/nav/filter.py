@@ -93,8 +93,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
-from scipy.special import chdtri
 
+from landsim.stats import chi2_quantile
 from landsim.frames import R_to_euler, R_to_quat, cross3, quat_exp, quat_log, quat_multiply, quat_to_R, skew
 from landsim.sensing.imu import ICM_20602, ImuSample, ImuSpec
 from landsim.validate import finite_array
@@ -462,8 +462,7 @@ class NavFilter:
         self._recover_blocks = {"attitude": (_BG,), "pose": (_BG,), "velocity": (_BA,), "position": (), "height": ()}
         self._P0 = np.eye(15)
         p = config.gate_probability
-        # gate = chi2.ppf(p, dof) = chdtri(dof, 1 - p)
-        self._gate = {dof: float(chdtri(dof, 1.0 - p)) for dof in (1, 3, 6)}
+        self._gate = {dof: chi2_quantile(p, dof) for dof in (1, 3, 6)}
         self._tol_s = 0.5 / config.imu_rate_hz + 1e-9
         # History ring of IMU epochs.
         n = int(math.ceil(config.max_delay_s * config.imu_rate_hz - 1e-9)) + 2

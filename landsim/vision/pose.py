@@ -48,6 +48,7 @@ from landsim.vision.detection import (
 )
 from landsim.vision.geometry import disc_ellipse_centres_px, project_plane
 from landsim.vision.solver import solve_rac, solve_refined
+from landsim.vision.solver import GATE_PROBABILITY
 
 __all__ = ["solve_detections", "measure_pose"]
 
@@ -146,7 +147,7 @@ def solve_detections(
     n_rejected = 0
 
     def solve(idx, uv, sigma=None, start=None):
-        return solve_refined(world[idx], uv[idx], pp, sigma, gate_probability=1e-6 if sigma else None, initial=start)
+        return solve_refined(world[idx], uv[idx], pp, sigma, gate_probability=GATE_PROBABILITY if sigma else None, initial=start)
 
     try:
         while True:

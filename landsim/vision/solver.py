@@ -28,11 +28,11 @@ Solvers
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
 
 from landsim import validate
+from landsim.stats import chi2_quantile
 from landsim.frames import cross3, is_rotation, rotvec_to_R
 from landsim.vision.geometry import project_plane
 
@@ -47,6 +47,10 @@ __all__ = [
 # --------------------------------------------------------------------------
 # input validation
 # --------------------------------------------------------------------------
+
+
+#: Default probability that a correct fit passes the solver's chi-square gate.
+GATE_PROBABILITY = 1.0 - 1e-6
 
 
 def _check_correspondences(world_xy, image_uv, principal_point, min_points: int = 5):
@@ -371,13 +375,6 @@ def _residuals_and_jacobian(W, I, pp, R, t, f, *, jac: bool = True):
     return r, z, J
 
 
-@functools.lru_cache(maxsize=256)
-def _chi2_isf(probability: float, dof: int) -> float:
-    from scipy.stats import chi2
-
-    return float(chi2.isf(probability, dof))
-
-
 def solve_refined(
     world_xy,
     image_uv,
@@ -386,7 +383,7 @@ def solve_refined(
     *,
     max_iter: int = 30,
     max_cond: float = 1e12,
-    gate_probability: float | None = 1e-6,
+    gate_probability: float | None = GATE_PROBABILITY,
     initial=None,
     **rac_kwargs,
 ):
@@ -410,8 +407,9 @@ def solve_refined(
         gate_probability: keyword-only, used only when ``pixel_sigma`` is
             given: the fit is rejected (ValueError) when
             ``RSS / pixel_sigma^2`` exceeds the chi-square(2N - 7) quantile
-            with this upper-tail probability -- the chance of rejecting a
-            correct fit when the noise model holds. It catches a wrong local
+            of this probability (:func:`landsim.stats.chi2_quantile`) --
+            one minus the chance of rejecting a correct fit when the noise
+            model holds (default ``1 - 1e-6``). It catches a wrong local
             minimum (a bad RAC start: few points, high noise) and gross
             outliers (a mis-decoded marker). None disables the test. Pass a
             realistic ``pixel_sigma``: an underestimate makes good fits fail.
@@ -531,7 +529,7 @@ def solve_refined(
         sigma2 = rss / (2 * n - 7)  # unbiased residual variance, 7 parameters
     else:
         sigma2 = pixel_sigma**2
-        if gate_probability is not None and rss / sigma2 > _chi2_isf(gate_probability, 2 * n - 7):
+        if gate_probability is not None and rss / sigma2 > chi2_quantile(gate_probability, 2 * n - 7):
             raise ValueError(
                 f"reprojection error inconsistent with pixel_sigma={pixel_sigma} px: RMS "
                 f"{np.sqrt(rss / (2 * n)):.3g} px (wrong local minimum, an outlier, or sigma too small)"
