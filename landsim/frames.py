@@ -77,13 +77,25 @@ def R_to_euler(R: np.ndarray) -> tuple[float, float, float]:
 
     Pitch is in [-pi/2, pi/2] (the solution with cos(pitch) >= 0, which is the
     physical one for an aircraft; the paper's eq. 12-14 make the same choice).
-    At pitch = +-90 deg yaw and roll are not separable; roll is then set to 0.
+    Near pitch = +-90 deg (within 1.4e-3 rad) yaw and roll are barely
+    separable and ``arcsin(-R20)`` is ill-conditioned, so there the angles come
+    from the sequential decomposition -- yaw = atan2(R10, R00), then pitch and
+    roll from ``Rz(yaw)^T R = Ry(pitch) Rx(roll)`` -- which gives back ``R`` to
+    rounding at any pitch (at exactly +-90 deg any yaw serves). Elsewhere the
+    direct formulas are used (the two agree there to rounding).
     """
     R = np.asarray(R, dtype=float)
-    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
-    if abs(R[2, 0]) > 1.0 - 1e-12:
-        yaw = float(np.arctan2(-R[0, 1], R[1, 1]))
-        return yaw, pitch, 0.0
+    if abs(R[2, 0]) > 1.0 - 1e-6:
+        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        # M = Rz(yaw)^T R = Ry(pitch) Rx(roll): M00 = cos p, M20 = -sin p, M11 = cos r, M12 = -sin r
+        m00 = cy * R[0, 0] + sy * R[1, 0]
+        m11 = -sy * R[0, 1] + cy * R[1, 1]
+        m12 = -sy * R[0, 2] + cy * R[1, 2]
+        pitch = float(np.arctan2(-R[2, 0], m00))
+        roll = float(np.arctan2(-m12, m11))
+        return yaw, pitch, roll
+    pitch = float(np.arcsin(-R[2, 0]))
     yaw = float(np.arctan2(R[1, 0], R[0, 0]))
     roll = float(np.arctan2(R[2, 1], R[2, 2]))
     return yaw, pitch, roll
