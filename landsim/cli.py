@@ -236,24 +236,12 @@ def _cmd_run(args) -> int:
     def progress(t_s: float) -> None:
         bar.update(t_s - bar.n)
 
-    seen = {"fixes": 0, "events": 0}  # what the recorder has been given of the navigator's lists
-
     def record(result, controls) -> None:
+        # the vision fixes, detections and navigation events travel on the StepResult
         if controls is None:
             recorder.log_reset(result)
             return
-        nv = sim.navigator
-        vision, detections = None, None
-        if nv is not None:
-            vision = nv.fixes[seen["fixes"]:] or None
-            seen["fixes"] = len(nv.fixes)
-            if result.frame is not None and abs(nv.last_detections[0] - result.frame.t_s) < 1e-9:
-                detections = nv.last_detections[1]
-            for t, text in nv.events[seen["events"]:]:
-                recorder.log_event(t, text, level="WARN")
-            seen["events"] = len(nv.events)
-        recorder.log_step(result, controls, estimate=result.nav if nv is not None else None,
-                          vision=[f.fix for f in vision] if vision else None, detections=detections)
+        recorder.log_step(result, controls, estimate=result.nav if sim.navigation == "estimate" else None)
 
     try:
         sim.run(controller, progress=progress, on_frame=frames, on_step=record if recorder else None, reset=False)

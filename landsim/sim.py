@@ -1,6 +1,6 @@
 """The simulation core: one approach episode, stepped at the physics rate.
 
-The CLI, the benchmarks and (later) the Gymnasium environment are thin shells
+The CLI, the benchmarks and the Gymnasium environment are thin shells
 around :class:`Simulation`; it imports neither Gymnasium nor Rerun. One step:
 
     controls --> Dynamics (JSBSim, 120 Hz) --> TruthState --> NavState --> controller
@@ -10,8 +10,18 @@ The controller runs at ``[sensors] control_hz`` (default 40 Hz): JSBSim takes
 after each, and the full state is read once per control step. That keeps the
 loop's overhead per physics step small next to JSBSim's own step.
 
-``NavState`` is what a controller knows. For now it is built from the truth;
-the estimator will fill it from the filter instead, with the same fields.
+``NavState`` is what a controller knows: with ``navigation="truth"`` it is
+built from the truth; with ``navigation="estimate"`` it is the filter's
+estimate (:class:`landsim.nav.navigator.Navigator`: IMU, GNSS, barometer and
+vision fixes), judged against the truth by a
+:class:`landsim.nav.evaluation.NavigationEvaluator` that the Simulation owns
+beside the navigator (:attr:`Simulation.evaluator`; the navigator never sees
+the truth except through its sensor models). The camera's gimbal and zoom
+are pointed from that estimate (from the truth only in the truth loop), while
+its images are always of the true camera pose. Everything a step delivered --
+the camera frame, the vision fixes and detections, navigation events, the
+controls applied -- is on its :class:`~landsim.state.StepResult`, which is
+what shells (CLI, recorder, env) read.
 
 Randomness: every noise source draws from its own ``numpy.random.Generator``,
 made from the run seed and a fixed per-component key (:data:`RNG_STREAMS`), so
@@ -28,9 +38,9 @@ import numpy as np
 from landsim.clock import PHYSICS_DT_S, PHYSICS_HZ
 from landsim.world.dynamics import Controls, Dynamics, InitialCondition, Touchdown, TruthState
 from landsim.world.wind import TurbulenceConfig
-from landsim.scenario import Scenario
+from landsim.scenario import Scenario, check_occluded_markers
 from landsim.rng import make_rng
-from landsim.state import Controller, NavState, Outcome, StepResult
+from landsim.state import Controller, FixDelivery, NavState, Outcome, StepResult
 from landsim.world.wind import GustModel
 
 __all__ = [
@@ -44,7 +54,9 @@ __all__ = [
 STOPPED_SPEED_MPS = 0.3
 
 
-#: Columns of :attr:`Simulation.log` (one row per control step).
+#: Columns of :attr:`Simulation.log` (one row per control step); the controls
+#: are those the dynamics applied during the step (clipped to [-1, 1], see
+#: :meth:`landsim.world.dynamics.Dynamics.step`), not those requested.
 LOG_COLUMNS = (
     "t_s",
     "x_m",
@@ -102,6 +114,10 @@ class Simulation:
             raise ValueError(f"navigation = {navigation!r}: use one of {', '.join(self.NAVIGATION_MODES)}")
         if navigation == "estimate" and camera == "off":
             camera = "frames"  # the estimate needs the camera; without images it runs the fast vision mode
+        if navigation == "estimate":
+            from landsim.nav.navigator import NavigationConfig, check_sensor_rates
+
+            check_sensor_rates(scenario.sensors, NavigationConfig())  # a rate the polls cannot honour: ValueError
         self.scenario = scenario
         self.seed = int(seed)
         rw = scenario.runway
@@ -132,6 +148,7 @@ class Simulation:
                 target = load_target(scenario.runway.target)
             except ValueError as exc:
                 raise ValueError(f"[runway] target = {scenario.runway.target!r}: {exc}") from None
+            check_occluded_markers(scenario, target.marker_ids)  # a ScenarioError (a ValueError) names the key
             self.camera = CameraRig(
                 target=target,
                 rng=make_rng(self.seed, "camera"),
@@ -139,7 +156,10 @@ class Simulation:
                 runway=RunwayConfig(length_m=rw.length_m, width_m=rw.width_m, threshold_x_m=self.threshold_x_m),
             )
         self.navigation = navigation
+        #: the episode's Navigator (navigation="estimate"; made at reset)
         self.navigator = None
+        #: its NavigationEvaluator: the per-fix records against the truth (navigation="estimate")
+        self.evaluator = None
         self._truth_history: dict[int, TruthState] = {}
 
     # --------------------------------------------------------------- setup
@@ -193,13 +213,10 @@ class Simulation:
         self._last_controls = self.trim
         self._log_row(truth, self.trim)
         frame = None
-        if self.camera is not None:
-            self.camera.restart(rng=make_rng(self.seed, "camera"))
-            self.camera.reset(truth)
-            frame = self._take_frame(truth)
-        self._next_frame_step = self.steps_per_frame
         nav = NavState.from_truth(truth)
+        delivered = {}
         if self.navigation == "estimate":
+            from landsim.nav.evaluation import NavigationEvaluator
             from landsim.nav.navigator import Navigator
 
             self.navigator = Navigator(
@@ -208,34 +225,84 @@ class Simulation:
                 earth_rate_W_radps=self.dynamics.earth_rate_W_radps,
             )
             self.navigator.reset(truth)
+            self.evaluator = NavigationEvaluator(self.navigator)
             self._truth_history = {self._n: truth}
-            nav = self._navigate(truth, frame, inertial=[])
-        self._first = StepResult(truth, nav, self.outcome, frame)
+        if self.camera is not None:
+            self.camera.restart(rng=make_rng(self.seed, "camera"))
+            self.camera.reset(truth, pointing=self._pointing())
+            frame = self._take_frame(truth)
+        self._next_frame_step = self.steps_per_frame
+        if self.navigator is not None:
+            nav, delivered = self._navigate(truth, frame, n_events=0)
+        self._first = StepResult(truth, nav, self.outcome, frame, **delivered)
         return self._first
 
-    def _navigate(self, truth: TruthState, frame, *, inertial: list) -> NavState:
-        """Sensors, vision and filter for this control step; returns the estimate as a NavState."""
+    def _predict(self, inertial: list) -> int:
+        """The step's IMU samples into the filter (and the evaluator's twin); returns the
+        number of navigation events before them (the step's events follow)."""
         nv = self.navigator
-        nv.on_inertial(inertial)
+        n_events = len(nv.events)
+        self.evaluator.on_imu(nv.on_inertial(inertial))
+        return n_events
+
+    def _navigate(self, truth: TruthState, frame, *, n_events: int) -> tuple[NavState, dict]:
+        """GNSS, baro, vision and filter updates for this control step (after :meth:`_predict`);
+        returns the estimate as a NavState and what the step delivered (StepResult fields)."""
+        nv, ev = self.navigator, self.evaluator
         nv.on_truth(truth)
+        measured, detections = False, ()
         if frame is not None and not truth.on_ground:
             self._truth_history[self._n] = truth
-            nv.on_frame(frame)
-        nv.deliver(truth, self._truth_at)
+            look = nv.on_frame(frame)
+            measured, detections = look.measured, look.detections
+            if look.fix is not None:
+                ev.on_fix_queued(look.fix)
+        fixes = []
+        for d in nv.deliver(truth.t_s):
+            fix, res = d.fix, d.result
+            ev.on_fix_delivered(fix, accepted=res.accepted, estimate=d.estimate, truth_fix=self._truth_at(fix.t_s),
+                                truth_now=truth)
+            fixes.append(FixDelivery(t_s=fix.t_s, t_delivered_s=truth.t_s, R_WA=fix.R_WA, pos_W_m=fix.pos_W_m,
+                                     n_markers=fix.n_markers, rms_px=fix.rms_px, accepted=res.accepted,
+                                     reason=res.reason, nis=res.nis))
         # keep the truth of the last second of frames (for the vision-fix statistics)
         old = self._n - PHYSICS_HZ
         for k in [k for k in self._truth_history if k < old]:
             del self._truth_history[k]
-        return nv.nav_state(truth)
+        delivered = {"vision_fixes": tuple(fixes), "frame_measured": measured, "detections": detections,
+                     "events": tuple(nv.events[n_events:])}
+        return nv.nav_state(truth), delivered
 
     def _truth_at(self, t_s: float) -> TruthState | None:
         return self._truth_history.get(int(round(t_s / PHYSICS_DT_S)))
 
+    def _pointing(self):
+        """What the gimbal and the zoom are pointed from: the navigation's estimate
+        where there is one, else (the truth loop) None, i.e. the truth.
+
+        The estimate is the filter's at this step's time: after this step's IMU
+        samples (:meth:`_predict`), before this step's GNSS, baro and vision
+        measurements are fused -- the frame about to be taken is one of them,
+        so the pointing cannot wait for them. A real gimbal is commanded from
+        the inertially propagated solution in the same way. Deterministic: the
+        same state at the same point of every step.
+        """
+        if self.navigator is None:
+            return None
+        from landsim.sensing.camera_rig import Pointing
+
+        est = self.navigator.pointing_estimate()
+        return Pointing(R_WA=est.R_WA, pos_W_m=est.pos_W_m)
+
     def _take_frame(self, truth: TruthState):
-        """A camera frame: always steps gimbal and zoom; renders only within the vision range."""
-        p_cam = truth.pos_W_m  # (range test only: the mount offset is negligible here)
-        in_range = float(np.linalg.norm(self.camera.target.centre_W_m - p_cam)) <= self.scenario.sensors.vision_range_m
-        return self.camera.frame(truth, render=in_range and not truth.on_ground)
+        """A camera frame: always steps gimbal and zoom (pointed from :meth:`_pointing`,
+        the zoom widening while the navigator has lost the target); renders only in
+        the air and within the vision range. The range is the camera's slant range
+        to the target (CameraFrame.slant_range_m), the one the navigator measures
+        frames by: a frame is rendered exactly when the vision may use it."""
+        return self.camera.frame(truth, render=not truth.on_ground, max_range_m=self.scenario.sensors.vision_range_m,
+                                 pointing=self._pointing(),
+                                 search=self.navigator is not None and self.navigator.target_lost)
 
     def _wind_at(self, t_s: float) -> np.ndarray:
         speed = self.scenario.wind.speed_mps + self._gusts(t_s)
@@ -256,19 +323,22 @@ class Simulation:
         n = min(self.steps_per_control, self._steps_limit - self._n)
         inertial = [] if self.navigator is not None else None
         truth = self.dynamics.step(controls, steps=n, inertial=inertial)
+        applied = self.dynamics.applied_controls
         self._n += int(round((truth.t_s - before) / PHYSICS_DT_S))
-        self._last_controls = controls
-        self._log_row(truth, controls)
+        self._last_controls = applied
+        self._log_row(truth, applied)
         self.outcome, self.reason = self._judge(truth)
+        n_events = self._predict(inertial) if self.navigator is not None else 0  # before the frame: see _pointing
         frame = None
         if self.camera is not None and self._n >= self._next_frame_step:
             frame = self._take_frame(truth)
             self._next_frame_step += self.steps_per_frame
+        delivered = {}
         if self.navigator is not None:
-            nav = self._navigate(truth, frame, inertial=inertial)
+            nav, delivered = self._navigate(truth, frame, n_events=n_events)
         else:
             nav = NavState.from_truth(truth)
-        return StepResult(truth, nav, self.outcome, frame)
+        return StepResult(truth, nav, self.outcome, frame, controls=applied, **delivered)
 
     def interrupt(self, reason: str = "interrupted") -> None:
         """Mark a running episode as stopped from outside (Ctrl-C, an error)."""

@@ -1,5 +1,7 @@
 """Value types the loop passes between its rooms: what a controller knows
-(:class:`NavState`), what a step delivered (:class:`StepResult`), how an
+(:class:`NavState`), what a step delivered (:class:`StepResult`, with the
+vision fixes, detections and navigation events of the step:
+:class:`FixDelivery`, :class:`MarkerDetection`, :class:`NavEvent`), how an
 episode ended (:class:`Outcome`) and what a controller is (:class:`Controller`).
 
 They live below the core loop (:mod:`landsim.sim`), the navigator
@@ -22,6 +24,9 @@ __all__ = [
     "NavState",
     "Controller",
     "Outcome",
+    "MarkerDetection",
+    "FixDelivery",
+    "NavEvent",
     "StepResult",
 ]
 
@@ -83,13 +88,63 @@ class Outcome(str, enum.Enum):
 
 
 @dataclass(frozen=True)
+class MarkerDetection:
+    """One marker the vision solver used for a frame's pose."""
+
+    marker_id: int
+    #: (2,) image of the marker centre [px, OpenCV convention: u right, v down],
+    #: as the solver used it (corrected for the ellipse-centre offset)
+    uv_px: np.ndarray
+
+
+@dataclass(frozen=True)
+class FixDelivery:
+    """One vision fix that reached the filter in a step, and the filter's verdict.
+
+    What the aircraft knows of the fix (no truth): the measured attitude and
+    position, how it was measured, and whether the filter's gate let it in.
+    """
+
+    t_s: float  #: when the image was taken, s
+    t_delivered_s: float  #: when the fix reached the filter (one camera latency later), s
+    R_WA: np.ndarray  #: (3, 3) measured attitude (p_W = R_WA p_A), including an injected wrong-fix fault
+    pos_W_m: np.ndarray  #: (3,) measured CG position in W, m
+    n_markers: int  #: markers the pose was solved from
+    rms_px: float  #: reprojection RMS of the solver, px
+    accepted: bool  #: fused (True) or rejected by the filter
+    reason: str  #: the filter's reason: "" accepted, "recovery" accepted after a gate recovery, "gate", "too_old"
+    nis: float  #: normalised innovation squared (6 dof; nan if too old)
+
+
+@dataclass(frozen=True)
+class NavEvent:
+    """Something that happened to the navigation in a step (a fault injected, a fix rejected)."""
+
+    t_s: float  #: when it happened (a rejected fix: when it was delivered), s
+    kind: str  #: "imu_bias_step", "wrong_fix" (injected faults) or "fix_rejected"
+    text: str  #: one line for a log or a report
+
+
+@dataclass(frozen=True)
 class StepResult:
-    """What one step returns."""
+    """What one step returns: the states, the outcome so far, and what the
+    step's sensors and navigation delivered (empty when nothing, and always
+    empty with ``navigation="truth"``)."""
 
     truth: TruthState
     nav: NavState
     outcome: Outcome
     frame: object | None = None  #: landsim.sensing.camera_rig.CameraFrame when a camera frame was taken this step
+    #: the controls the dynamics applied during the step (after clipping); None for the first state
+    controls: Controls | None = None
+    #: vision fixes delivered to the filter during the step (fused or rejected), oldest first
+    vision_fixes: tuple[FixDelivery, ...] = ()
+    #: True when the vision ran on this step's frame (in range, camera working, an image to look at)
+    frame_measured: bool = False
+    #: the markers the solver used for this step's frame's pose; () when the frame was not measured or gave no pose
+    detections: tuple[MarkerDetection, ...] = ()
+    #: navigation events of the step (injected faults, rejected fixes), in time order
+    events: tuple[NavEvent, ...] = ()
 
     @property
     def done(self) -> bool:

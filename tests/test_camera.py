@@ -236,3 +236,162 @@ def test_camera_pose_rejects_non_rotations(R):
         cam.CameraPose(R_WC=R, p_W_m=np.zeros(3))
     # within 1e-6 of orthonormal is accepted
     cam.CameraPose(R_WC=np.array([[1.0, 5e-7, 0.0], [-5e-7, 1.0, 0.0], [0.0, 0.0, 1.0]]), p_W_m=np.zeros(3))
+
+
+def _fly_to_frame(scenario, *, until):
+    """Fly nominal with the baseline on the estimate from rendered images, until
+    ``until(sim, result)`` is true for a step with a camera frame; returns (sim, result)."""
+    from landsim.controllers import load_controller
+    from landsim.sim import Simulation
+
+    sim = Simulation(scenario, seed=0, camera="render", navigation="estimate")
+    ctl = load_controller("baseline")
+    r = sim.reset()
+    ctl.reset(scenario)
+    while not r.done:
+        r = sim.step(ctl.act(r.nav))
+        if r.frame is not None and until(sim, r):
+            return sim, r
+    sim.close()
+    raise AssertionError("the episode ended before the frame")
+
+
+def test_the_vision_range_is_the_camera_slant_range_for_rendering_and_vision():
+    """Near the vision range limit, a frame whose camera is inside the range but
+    whose CG is still outside it is rendered and measured (the render decision
+    and the navigator's range check use one range, the camera's slant range);
+    it used to be left unrendered and counted as a vision failure."""
+    import dataclasses
+
+    from landsim.scenario import load_scenario
+
+    sc = load_scenario("nominal")
+    frames = []  # (t_s, camera slant range, CG range) of every frame up to the first one in range
+
+    def first_in_range(sim, r):
+        frames.append((r.frame.t_s, r.frame.slant_range_m,
+                       float(np.linalg.norm(sim.camera.target.centre_W_m - r.truth.pos_W_m))))
+        return r.frame.slant_range_m <= sc.sensors.vision_range_m
+
+    sim, _ = _fly_to_frame(sc, until=first_in_range)
+    sim.close()
+    # the last frame before it: choose a range limit between its camera range and its CG range
+    (_, cam_before, _), (t_k, cam_k, cg_k) = frames[-3], frames[-2]
+    assert cam_k < cg_k < cam_before  # the camera is ahead of the CG, by less than a frame's flight
+    limit = 0.5 * (cam_k + cg_k)
+    near = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, vision_range_m=limit))
+    # up to that frame nothing depends on the limit: the same flight, and this frame is the first in range
+    sim, r = _fly_to_frame(near, until=lambda sim, r: r.frame.t_s >= t_k - 1e-9)
+    try:
+        assert r.frame.t_s == pytest.approx(t_k, abs=1e-9) and r.frame.slant_range_m == pytest.approx(cam_k, abs=1e-9)
+        cg_range = float(np.linalg.norm(sim.camera.target.centre_W_m - r.truth.pos_W_m))
+        assert r.frame.slant_range_m <= limit < cg_range
+        assert r.frame.image is not None, "the frame inside the vision range was not rendered"
+        assert r.frame_measured and len(r.detections) >= 6 and sim.navigator.vision_failures == 0
+    finally:
+        sim.close()
+
+
+def _truth_at(t_s, pos_W_m, yaw_deg=0.0, pitch_deg=-3.0, roll_deg=0.0):
+    from landsim.world.dynamics import TruthState
+
+    z3 = np.zeros(3)
+    return TruthState(t_s=t_s, pos_W_m=np.asarray(pos_W_m, float), vel_W_mps=np.array([14.0, 0.0, 1.2]),
+                      yaw_rad=np.radians(yaw_deg), pitch_rad=np.radians(pitch_deg), roll_rad=np.radians(roll_deg),
+                      rate_A_radps=z3, airspeed_mps=14.0, alpha_rad=0.0, beta_rad=0.0, specific_force_A_mps2=z3,
+                      wind_W_mps=z3, surfaces_rad=np.zeros(2), gear_wow=np.zeros(3, bool), structure_contact=False,
+                      on_ground=False)
+
+
+def _axis_miss_deg(frame, target_W_m):
+    """Angle [deg] between the frame's (true) optical axis and the line of sight to ``target_W_m``."""
+    d = np.asarray(target_W_m, float) - frame.pose.p_W_m
+    axis = frame.pose.R_WC[:, 2]
+    return float(np.degrees(np.arccos(np.clip(axis @ d / np.linalg.norm(d), -1.0, 1.0))))
+
+
+def test_the_rig_points_from_the_pointing_pose_and_renders_from_the_true_pose():
+    """Gimbal and zoom follow the pose they are pointed from (the estimate);
+    the frame's camera pose is the true one (true gimbal angles on the true airframe)."""
+    from landsim.frames import rot_z
+    from landsim.sensing.camera_rig import CameraRig, Pointing
+    from landsim.target import load_target
+
+    target = load_target("landing")
+    truth = _truth_at(0.0, [-100.0, 2.0, -9.0])
+    good = Pointing.of(truth)
+    bad = Pointing(R_WA=rot_z(np.radians(3.0)) @ good.R_WA, pos_W_m=good.pos_W_m)  # 3 deg yaw error
+    rigs = {}
+    for name, pointing in (("truth", None), ("good", good), ("bad", bad)):
+        rig = CameraRig(target=target, rng=np.random.default_rng(0), render=False)
+        rig.reset(truth, pointing=pointing)
+        for k in range(1, 21):  # 1 s of frames at 20 Hz, the aircraft held still
+            f = rig.frame(_truth_at(0.05 * k, truth.pos_W_m), pointing=pointing)
+        rigs[name] = (rig, f)
+    assert _axis_miss_deg(rigs["truth"][1], target.centre_W_m) < 1e-6
+    assert rigs["good"][1].focal_mm == rigs["truth"][1].focal_mm and rigs["good"][1].pan_rad == rigs["truth"][1].pan_rad
+    rig, f = rigs["bad"]
+    assert _axis_miss_deg(f, target.centre_W_m) == pytest.approx(3.0, abs=0.05)
+    # the frame's pose is the true camera pose at the gimbal's true angles
+    R_WA = euler_to_R(truth.yaw_rad, truth.pitch_rad, truth.roll_rad)
+    true_pose = rig.config.gimbal.camera_pose(R_WA=R_WA, p_W_aircraft_m=truth.pos_W_m, pan_rad=f.pan_rad, tilt_rad=f.tilt_rad)
+    np.testing.assert_allclose(f.pose.R_WC, true_pose.R_WC, atol=1e-12)
+    np.testing.assert_allclose(f.pose.p_W_m, true_pose.p_W_m, atol=1e-12)
+    # searching (the target lost) widens the zoom, by at most search_zoom_out from the framing focal length
+    framing = f.focal_mm
+    for k in range(21, 61):
+        f = rig.frame(_truth_at(0.05 * k, truth.pos_W_m), pointing=bad, search=True)
+    assert f.focal_mm == pytest.approx(framing / rig.config.search_zoom_out, rel=1e-9)
+    # ... and closes in again once the target is seen
+    for k in range(61, 101):
+        f = rig.frame(_truth_at(0.05 * k, truth.pos_W_m), pointing=bad)
+    assert f.focal_mm == pytest.approx(framing, rel=1e-9)
+
+
+def test_gimbal_and_zoom_follow_the_estimate_and_re_acquire_the_target_after_a_bad_estimate():
+    """A 6 deg yaw error put into the filter at 106 m slant range (overconfident: the
+    covariance is kept) turns the gimbal 6 deg off the target at once -- it is
+    pointed from the estimate, not the truth -- and the target leaves the frame.
+    The zoom widens; within 1 s the target is back in view (a pose from >= 6
+    markers), the filter's gate recovery takes the fixes within 2 s, and within
+    2.5 s the gimbal is back on the target; the landing is unaffected."""
+    import math
+
+    from landsim.controllers import load_controller
+    from landsim.frames import rot_z
+    from landsim.scenario import load_scenario
+    from landsim.sim import Simulation
+
+    sc = load_scenario("nominal")
+    sim = Simulation(sc, seed=0, camera="frames", navigation="estimate")
+    ctl = load_controller("baseline")
+    r = sim.reset()
+    ctl.reset(sc)
+    t_bad, target = 21.0, sim.camera.target.centre_W_m
+    frames = []  # (t_s, axis miss [deg], pose from the frame, a recovery fix delivered)
+    while not r.done:
+        r = sim.step(ctl.act(r.nav))
+        if r.truth.t_s == pytest.approx(t_bad, abs=1e-9):
+            f = sim.navigator.filter
+            e = f.estimate()
+            f.initialize(t_s=e.t_s, R_WA=rot_z(math.radians(6.0)) @ e.R_WA, vel_W_mps=e.vel_W_mps, pos_W_m=e.pos_W_m,
+                         gyro_bias_A_radps=e.gyro_bias_A_radps, accel_bias_A_mps2=e.accel_bias_A_mps2, cov=e.cov)
+            assert 100.0 < r.frame.slant_range_m < 110.0
+        if r.frame is not None and t_bad < r.truth.t_s <= t_bad + 4.0:
+            frames.append((r.frame.t_s, _axis_miss_deg(r.frame, target), bool(r.detections),
+                           any(v.reason == "recovery" for v in r.vision_fixes)))
+    sim.close()
+    assert sim.outcome.value == "landed"
+    td = sim.touchdown()
+    assert abs(td.pos_W_m[0]) < 2.0 and abs(td.pos_W_m[1]) < 0.5
+    # pointed from the estimate: 6 deg off the target 0.1 s after the error (the gimbal slews at 90 deg/s)
+    assert frames[1][1] == pytest.approx(6.0, abs=0.1)
+    lost = [t for t, _, seen, _ in frames if not seen]
+    assert lost and lost[0] <= t_bad + 0.1, "the target left the frame"
+    back = next(t for t, _, seen, _ in frames if seen and t > lost[0])
+    assert back - t_bad <= 1.0
+    recovered = next(t for t, _, _, rec in frames if rec)
+    assert recovered - t_bad <= 2.0
+    on_target = next(t for t, miss, _, _ in frames if t > recovered and miss < 0.1)
+    assert on_target - t_bad <= 2.5
+    assert all(miss < 0.1 for t, miss, _, _ in frames if t >= on_target)

@@ -20,6 +20,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env, data_equivalence
 
 import landsim.envs  # noqa: F401  (registers the IDs)
+from landsim.control.baseline import MAIN_GEAR_A_M
 from landsim.controllers import load_controller
 from landsim.envs import APPROACH_FAST_ID, APPROACH_ID, ENV_IDS, Randomization, RewardConfig
 from landsim.envs.approach import ApproachEnv
@@ -259,32 +260,191 @@ def test_make_vec_async_rendered():
 
 
 # ----------------------------------------------------------------------- reward
-def test_reward_terms_sum_to_the_reward_exactly():
-    env = gym.make(APPROACH_FAST_ID)
-    steps = _fly_baseline(env, 0)
-    touchdown_steps = 0
-    for _, reward, terminated, truncated, info in steps[1:]:
-        terms = info["reward_terms"]
-        assert tuple(terms) == REWARD_TERMS
-        assert reward == sum(terms.values())
-        touchdown_steps += terms["touchdown"] != 0.0
-    final = steps[-1][4]
-    assert touchdown_steps == 1 and final["reward_terms"]["outcome"] == RewardConfig().landed
-    total = sum(s[1] for s in steps[1:])
-    assert 200.0 < total < 300.0  # the docstring's "about +250"
-    # random actions, several episodes and action modes
+def _fly_actions(env, seed: int, actions):
+    """Replay ``actions`` in ``env`` from ``reset(seed)`` until the episode ends; returns (observations, infos)."""
+    env.reset(seed=seed)
+    observations, infos = [], []
+    for action in actions:
+        obs, _, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return observations, infos
+
+
+def _tracking_terms_from_the_log(env, rc: RewardConfig | None = None) -> dict[str, np.ndarray]:
+    """Per step, the glide-path, centre-line and airspeed terms of the class
+    docstring's formulas, computed from the Simulation's log of the TRUE state
+    (one row per step, the state at the step's end) -- not from the env."""
+    rc = rc if rc is not None else RewardConfig()
+    u = env.unwrapped
+    log = u.sim.logged()
+    td = u.sim.touchdown()
+    t, dt = log["t_s"][1:], np.diff(log["t_s"])
+    gx, _, gz = MAIN_GEAR_A_M
+    pitch, roll = log["pitch_rad"][1:], log["roll_rad"][1:]
+    wheels_m = log["height_m"][1:] - (-np.sin(pitch) * gx + np.cos(pitch) * np.cos(roll) * gz)
+    e_h = np.abs(wheels_m - np.array([u.interface.height_reference(x)[0] for x in log["x_m"][1:]]))
+    e_v = np.abs(log["airspeed_mps"][1:] - u.episode_scenario.approach.airspeed_mps)
+    airborne = (log["on_ground"][1:] == 0.0) & (td is None or t < td.t_s)
+    return {
+        "dt": dt,
+        "airborne": airborne,
+        "e_h": e_h,
+        "e_v": e_v,
+        "y": np.abs(log["y_m"][1:]),
+        "glide_path": np.where(airborne, rc.glide_path_per_s * dt * (1.0 - np.minimum(e_h / rc.glide_path_scale_m, 1.0)), 0.0),
+        "centre_line": rc.centre_line_per_s * dt * (1.0 - np.minimum(np.abs(log["y_m"][1:]) / rc.centre_line_scale_m, 1.0)),
+        "airspeed": np.where(airborne, -rc.airspeed_per_s * dt * np.minimum(e_v / rc.airspeed_scale_mps, 1.0), 0.0),
+    }
+
+
+def _touchdown_term(td: dict, rc: RewardConfig | None = None) -> float:
+    """The docstring's touchdown term of an ``info["touchdown"]``."""
+    rc = rc if rc is not None else RewardConfig()
+    k_along = max(0.0, 1.0 - abs(td["along_m"]) / 20.0)
+    k_across = max(0.0, 1.0 - abs(td["across_m"]) / 4.0)
+    k_sink = max(0.0, 1.0 - td["sink_rate_mps"] / 2.0)
+    return rc.touchdown * (0.3 * k_along + 0.3 * k_across + 0.4 * k_sink)
+
+
+def test_reward_totals_of_the_baseline_on_nominal():
+    """The baseline flying nominal on the truth (no turbulence: one known
+    trajectory). Each term's episode total equals the docstring's formula
+    integrated over the logged true trajectory, and lies in the band that the
+    trajectory's worst errors allow; touchdown and outcome are paid once.
+
+    Measured (seed 0): 1,308 steps, 32.68 s, airborne 28.675 s; totals
+    glide_path 28.610, centre_line 32.635, airspeed -0.056, effort -0.0013,
+    touchdown 90.667, outcome 100; reward 251.9. Worst errors while airborne:
+    glide path 0.106 m, airspeed 0.34 m/s; |y| <= 0.021 m."""
+    env = gym.make(APPROACH_FAST_ID, observation="truth")
+    steps = _fly_baseline(env, 0)[1:]
+    infos = [s[4] for s in steps]
+    for _, reward, _, _, info in steps:
+        assert tuple(info["reward_terms"]) == REWARD_TERMS
+        assert reward == sum(info["reward_terms"].values())  # DESIGN.md 5: the terms are the whole reward
+    terms = {k: np.array([i["reward_terms"][k] for i in infos]) for k in REWARD_TERMS}
+    total = {k: float(v.sum()) for k, v in terms.items()}
+    final = infos[-1]
+    assert final["outcome"] == "landed" and final["is_success"]
+    expected = _tracking_terms_from_the_log(env)
+    assert expected["dt"].size == len(steps)
+    for k in ("glide_path", "centre_line", "airspeed"):
+        np.testing.assert_allclose(terms[k], expected[k], rtol=1e-12, atol=1e-15, err_msg=k)
+    # bands from the trajectory: T_air = airborne time, T = episode time
+    dt, air = expected["dt"], expected["airborne"]
+    t_air, t_all = float(dt[air].sum()), float(dt.sum())
+    assert 28.0 < t_air < 29.5 and 32.0 < t_all < 33.5  # measured 28.675 s, 32.683 s
+    eh_max, ev_max = (float(expected[k][air].max()) for k in ("e_h", "e_v"))
+    assert eh_max < 0.2 and ev_max < 0.5  # measured 0.106 m, 0.342 m/s
+    assert t_air * (1.0 - eh_max / 5.0) <= total["glide_path"] <= t_air  # up to 1 per airborne second
+    assert t_all * (1.0 - float(expected["y"].max()) / 5.0) <= total["centre_line"] <= t_all
+    assert -0.5 * t_air * ev_max / 3.0 <= total["airspeed"] <= 0.0
+    assert -0.01 < total["effort"] < 0.0  # measured -0.0013: the baseline moves its surfaces smoothly
+    # touchdown: once, at the step that ended at the first gear contact, by the formula
+    (k_td,) = np.flatnonzero(terms["touchdown"])
+    assert infos[k_td]["t_s"] == final["touchdown"]["time_s"]
+    assert total["touchdown"] == pytest.approx(_touchdown_term(final["touchdown"]), rel=1e-12)
+    assert 85.0 < total["touchdown"] < 95.0  # measured 90.667 (along -0.07 m, across -0.01 m, sink 0.46 m/s)
+    # outcome: the configured landing value at the last step, 0 before
+    assert terms["outcome"][-1] == RewardConfig().landed and not terms["outcome"][:-1].any()
+    assert 240.0 < sum(total.values()) < 260.0 and 55.0 < total["glide_path"] + total["centre_line"] < 65.0  # docstring
+    env.close()
+
+
+def test_reward_terms_follow_the_config_with_random_actions():
+    # weights unlike the defaults (and unlike one another), so that a hard-coded value fails
+    rc = RewardConfig(glide_path_per_s=2.0, centre_line_per_s=3.0, centre_line_scale_m=7.0, airspeed_per_s=0.25,
+                      airspeed_scale_mps=2.0, effort=0.05, touchdown=40.0, landed=13.0, crashed=-7.0,
+                      out_of_bounds=-11.0, timeout=3.0)
+    configured = {"landed": rc.landed, "crashed": rc.crashed, "out-of-bounds": rc.out_of_bounds, "timeout": rc.timeout}
     rng = np.random.default_rng(1)
+    seen = set()
     for mode in ("surfaces", "attitude"):
-        env = gym.make(APPROACH_FAST_ID, action_mode=mode, randomization=Randomization.mild())
+        env = gym.make(APPROACH_FAST_ID, action_mode=mode, observation="truth", randomization=Randomization.mild(), reward=rc)
         for seed in range(3):
             env.reset(seed=seed)
+            prev = env.unwrapped.interface.neutral_action(env.unwrapped.sim.trim)
+            infos = []
             done = False
             while not done:
-                _, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
-                assert reward == sum(info["reward_terms"].values())
+                action = rng.uniform(-1, 1, 4).astype(np.float32)
+                _, reward, terminated, truncated, info = env.step(action)
+                terms = info["reward_terms"]
+                assert reward == sum(terms.values())
+                assert terms["effort"] == pytest.approx(-rc.effort * float(np.sum((action.astype(np.float64) - prev) ** 2)), rel=1e-12)
+                prev = action.astype(np.float64)
+                infos.append(info)
                 done = terminated or truncated
-            assert info["reward_terms"]["outcome"] in (-100.0, 0.0, 100.0)
+            final = infos[-1]
+            seen.add(final["outcome"])
+            outcome_terms = [i["reward_terms"]["outcome"] for i in infos]
+            assert outcome_terms[-1] == configured[final["outcome"]] and not any(outcome_terms[:-1])
+            expected = _tracking_terms_from_the_log(env, rc)
+            for k in ("glide_path", "centre_line", "airspeed"):
+                np.testing.assert_allclose([i["reward_terms"][k] for i in infos], expected[k], rtol=1e-12, atol=1e-15)
+            td_terms = np.array([i["reward_terms"]["touchdown"] for i in infos])
+            if final["touchdown"] is None:
+                assert not td_terms.any()
+            else:
+                assert np.count_nonzero(td_terms) <= 1
+                assert td_terms.sum() == pytest.approx(_touchdown_term(final["touchdown"], rc), rel=1e-12)
         env.close()
+    assert seen - {"landed"}  # random actions end the episode early (measured: crashed / out-of-bounds)
+
+
+def test_reward_terms_come_from_the_truth_when_the_agent_sees_the_estimate():
+    """The shaping terms pay for what the aircraft does, not for what the
+    filter thinks: with observation="estimate" they equal those of a
+    truth-observation env flown with the same actions (the same true flight,
+    bit for bit), and differ from what the estimate in the observation gives.
+
+    Measured (seed 0, the baseline's actions): computed from the estimate,
+    centre_line differs at every step, glide_path and airspeed at the 88 % of
+    the steps flown before the touchdown; totals from the estimate 31.30,
+    28.16, -1.197 against 32.64, 28.61, -0.056 from the truth."""
+    # the baseline flown on the truth; its actions replayed on the estimate env
+    truth_env = gym.make(APPROACH_FAST_ID, observation="truth")
+    policy = load_controller("baseline_env")
+    obs, _ = truth_env.reset(seed=0)
+    policy.reset(truth_env.unwrapped.episode_scenario)
+    actions, truth_infos = [], []
+    done = False
+    while not done:
+        actions.append(policy(obs))
+        obs, _, terminated, truncated, info = truth_env.step(actions[-1])
+        truth_infos.append(info)
+        done = terminated or truncated
+    est_env = gym.make(APPROACH_FAST_ID, observation="estimate")
+    observations, est_infos = _fly_actions(est_env, 0, actions)
+    assert est_env.unwrapped.sim.navigation == "estimate"
+    # the same true flight ...
+    log_t, log_e = truth_env.unwrapped.sim.logged(), est_env.unwrapped.sim.logged()
+    for column in log_t:
+        np.testing.assert_array_equal(log_e[column], log_t[column], err_msg=column)
+    assert len(est_infos) == len(truth_infos)
+    # ... pays the same reward terms
+    for k in REWARD_TERMS:
+        np.testing.assert_array_equal([i["reward_terms"][k] for i in est_infos], [i["reward_terms"][k] for i in truth_infos],
+                                      err_msg=k)
+    # ... which the estimate would not: the terms from the agent's observation
+    rc = RewardConfig()
+    obs = np.array(observations, dtype=np.float64)
+    air = _tracking_terms_from_the_log(est_env)
+    dt, airborne = air["dt"], air["airborne"]
+    from_estimate = {
+        "glide_path": np.where(airborne, dt * (1.0 - np.minimum(np.abs(obs[:, 9] * 5.0) / rc.glide_path_scale_m, 1.0)), 0.0),
+        "centre_line": dt * (1.0 - np.minimum(np.abs(obs[:, 10] * 10.0) / rc.centre_line_scale_m, 1.0)),
+        "airspeed": np.where(airborne, -rc.airspeed_per_s * dt * np.minimum(np.abs(obs[:, 7] * 5.0) / rc.airspeed_scale_mps, 1.0), 0.0),
+    }
+    paid = {k: np.array([i["reward_terms"][k] for i in est_infos]) for k in from_estimate}
+    assert abs(from_estimate["centre_line"].sum() - paid["centre_line"].sum()) > 0.5  # measured 1.34
+    assert abs(from_estimate["airspeed"].sum() - paid["airspeed"].sum()) > 0.5  # measured 1.14
+    assert abs(from_estimate["glide_path"].sum() - paid["glide_path"].sum()) > 0.2  # measured 0.45
+    truth_env.close()
+    est_env.close()
 
 
 # ------------------------------------------------------------------- robustness

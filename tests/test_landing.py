@@ -37,7 +37,12 @@ def test_baseline_lands_within_bounds(name, seed):
 def test_baseline_lands_the_harder_scenarios(name):
     sim, s = fly(name, 0)
     assert s["outcome"] == "landed", s["reason"]
-    assert s["touchdown"]["sink_rate_mps"] <= 1.5
+    # the project's bound, not a looser one. Seed 0 measured: turbulent 0.615 m/s
+    # (along +0.59 m, across +0.18 m), offset-start 0.426 m/s (+0.80 m, -0.99 m).
+    # Other turbulent seeds can miss it (README: 18/20, gusts at the flare).
+    td = s["touchdown"]
+    assert 0.0 < td["sink_rate_mps"] <= SINK_MPS
+    assert abs(td["along_m"]) <= ALONG_M and abs(td["across_m"]) <= ACROSS_M
 
 
 def test_turbulence_changes_with_seed_and_not_without():

@@ -1,9 +1,12 @@
 """The loop closed through the camera: IMU + GNSS + baro + vision fixes -> filter -> autopilot (real JSBSim)."""
 
+import numpy as np
 import pytest
 
 from landsim.controllers import load_controller
+from landsim.frames import R_to_rotvec, euler_to_R
 from landsim.io.report import estimation_report, summarise
+from landsim.nav.evaluation import chi2_interval, nees
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 
@@ -39,13 +42,52 @@ def test_nominal_lands_on_the_estimate_from_rendered_images(seed):
     assert any(fused[a]["rms_deg"] < vision[a]["rms_deg"] for a in ("roll", "pitch", "yaw"))
 
 
-@pytest.mark.parametrize("name, seed", [("nominal", 1), ("crosswind", 2)])
+class FilterInconsistent(AssertionError):
+    """The filter's NEES is outside its chi-square interval (a known defect is xfailed on this type only)."""
+
+
+def _independent_samples(x) -> int:
+    """Independent samples a correlated series holds: n / tau, tau = 1 + 2 sum_k r_k
+    (the integrated autocorrelation time, the sum cut where r_k first falls to 0.05)."""
+    x = np.asarray(x, dtype=float) - np.mean(x)
+    n, var = x.size, float(x @ x) / x.size
+    tau = 1.0
+    for k in range(1, n // 3):
+        r = float(x[:-k] @ x[k:]) / n / var
+        if r <= 0.05:
+            break
+        tau += 2.0 * r
+    return max(1, int(n / tau))
+
+
+@pytest.mark.parametrize("name, seed", [
+    ("nominal", 1),
+    pytest.param("crosswind", 2, marks=pytest.mark.xfail(
+        raises=FilterInconsistent, strict=True,
+        reason="the filter is overconfident in attitude in fast mode in turbulence, mostly about body z "
+               "(measured at commit time: crosswind seeds 0 / 1 / 2 attitude NEES 4.82 / 12.98 / 5.51, nominal 3: "
+               "4.11, against 1.98-4.23 for ~18 independent samples; full-state NEES 183-505 on crosswind 0-2; the "
+               "vision NIS is 3.0-3.7 for 6 dof, so the vision fixes are not the overconfident part)")),
+])
 def test_lands_on_the_estimate_in_fast_mode(name, seed):
     sim, s, e = fly(load_scenario(name), seed, "frames")
     assert_landed(s)
-    c = e["consistency"]
-    lo, hi = c["nees_attitude_95"]
-    assert 0.5 * lo < c["nees_attitude_mean"] < 2.0 * hi  # near 3 (3 dof); the interval assumes independent samples
+    # The attitude NEES (3 dof) averaged over the vision phase lies in the 95 %
+    # chi-square interval of a mean of independent samples. Successive fixes are
+    # correlated through the filter (NEES autocorrelation time ~9 fixes), so the
+    # interval is that for the run's independent samples, not for every fix
+    # (the report's nees_attitude_95, 2.65-3.37 for ~177 fixes, is too narrow).
+    # Measured: nominal seed 1, mean 3.337 over 177 fixes, 18 independent: 1.98-4.23.
+    fixes = sim.evaluator.fixes
+    first = next(i for i, f in enumerate(fixes) if f.accepted)
+    values = np.array([nees(f.fused_err[:3], f.fused_cov[:3, :3]) for f in fixes[first:]])
+    assert values.mean() == pytest.approx(e["consistency"]["nees_attitude_mean"], abs=1e-3)  # the report's figure
+    n_independent = _independent_samples(values)
+    assert 10 <= n_independent <= values.size // 5  # measured 18 of 177
+    lo, hi = chi2_interval(3, n_samples=n_independent)
+    if not lo <= values.mean() <= hi:
+        raise FilterInconsistent(f"{name} seed {seed}: attitude NEES {values.mean():.3f} outside {lo:.2f}-{hi:.2f} "
+                                 f"({n_independent} independent samples of {values.size})")
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -77,22 +119,125 @@ def _with_faults(tmp_path, text):
     return load_scenario(p)
 
 
+def _fly_steps(scenario, seed, *, on_step=None):
+    """:func:`fly` in fast mode, keeping every StepResult; ``on_step(sim, result)`` after each step."""
+    sim = Simulation(scenario, seed=seed, camera="frames", navigation="estimate")
+    steps = []
+
+    def keep(result, controls):
+        steps.append(result)
+        if on_step is not None:
+            on_step(sim, result)
+
+    sim.run(load_controller("baseline"), on_step=keep)
+    s = summarise(sim, controller="baseline")
+    e = estimation_report(sim)
+    sim.close()
+    return sim, s, e, steps
+
+
+def _attitude_error_A_deg(R_WA, truth) -> np.ndarray:
+    """(3,) rotation vector of R_true^T R_WA, deg: the error of ``R_WA`` about the body axes."""
+    return np.degrees(R_to_rotvec(euler_to_R(truth.yaw_rad, truth.pitch_rad, truth.roll_rad).T @ R_WA))
+
+
 def test_a_wrong_fix_is_rejected_and_an_outage_bridged(tmp_path):
     sc = _with_faults(tmp_path, "wrong_fix_time_s = 22.0\nwrong_fix_deg = 10.0\ncamera_outage_start_s = 24.0\ncamera_outage_length_s = 2.0")
-    sim, s, e = fly(sc, 0, "frames")
+    _, s, e, steps = _fly_steps(sc, 0)
     assert_landed(s)
-    texts = [ev["text"] for ev in e["events"]]
-    assert any("wrong vision fix injected" in t for t in texts)
-    assert any("rejected" in t for t in texts)
-    times = [f.t_s for f in sim.navigator.fixes]
-    assert not any(24.0 <= t < 26.0 for t in times)
+    period_s, latency_s = 1.0 / sc.sensors.camera_hz, sc.sensors.camera_latency_s
+    truth_at = {round(r.truth.t_s, 6): r.truth for r in steps}
+    fixes = [f for r in steps for f in r.vision_fixes]
+    events = [ev for r in steps for ev in r.events]
+    # injected once, into the first frame at or after 22 s (measured: 22.00 s)
+    (injected,) = [ev for ev in events if ev.kind == "wrong_fix"]
+    assert 22.0 <= injected.t_s < 22.0 + period_s
+    # the one rejected fix (of 142 measured) is the injected one, taken at its time and
+    # rejected by the gate when it arrived one camera latency later
+    (bad,) = [f for f in fixes if not f.accepted]
+    assert bad.t_s == injected.t_s and bad.reason == "gate" and bad.nis > 1e4  # measured NIS 1.7e6
+    assert bad.t_delivered_s == pytest.approx(bad.t_s + latency_s, abs=1e-9)
+    assert [ev.t_s for ev in events if ev.kind == "fix_rejected"] == [bad.t_delivered_s]
+    # ... and it carries the fault: the truth turned by 10 deg about body x (measured 10.001; 0.009 on y, z)
+    err = _attitude_error_A_deg(bad.R_WA, truth_at[round(bad.t_s, 6)])
+    assert err[0] == pytest.approx(10.0, abs=0.05) and np.all(np.abs(err[1:]) < 0.05)
+    # every other fix was a good one (measured within 0.02 deg of the truth)
+    good = [f for f in fixes if f is not bad]
+    assert len(good) > 100 and all(f.accepted for f in good)
+    assert max(np.linalg.norm(_attitude_error_A_deg(f.R_WA, truth_at[round(f.t_s, 6)])) for f in good) < 0.1
+    # the outage: 2 s of frames (40 at 20 Hz) reach no vision, no fix is taken then, and the vision resumes after it
+    in_outage = [r for r in steps if r.frame is not None and 24.0 <= r.frame.t_s < 26.0]
+    assert len(in_outage) == round(2.0 / period_s) and not any(r.frame_measured for r in in_outage)
+    assert not any(24.0 <= f.t_s < 26.0 for f in fixes)
+    assert min(f.t_s for f in fixes if f.t_s >= 24.0) == pytest.approx(26.0, abs=period_s)  # measured 26.00 s
     # after the outage the attitude error stays small (<= 0.5 deg, the acceptance bound)
     assert e["attitude_error"]["fused"]["roll"]["max_deg"] <= 0.5
 
 
 def test_occluded_markers_and_an_imu_bias_step(tmp_path):
     sc = _with_faults(tmp_path, 'occluded_markers = "21,22,23,24,25"\nimu_bias_step_time_s = 20.0\nimu_gyro_bias_step_dps = 0.3')
-    sim, s, e = fly(sc, 0, "frames")
+    record = []  # (t, estimated, true) gyro bias, rad/s, after every control step
+
+    def on_step(sim, result):
+        nv = sim.navigator
+        record.append((result.truth.t_s, nv.filter.estimate().gyro_bias_A_radps, nv.imu.gyro_bias_A_radps))
+
+    _, s, _, steps = _fly_steps(sc, 0, on_step=on_step)
     assert_landed(s)
-    assert all(f.n_markers <= 10 for f in sim.navigator.fixes)
-    assert any("bias step" in ev["text"] for ev in e["events"])
+    # Occlusion: the markers each frame's pose was solved from never include an occluded one ...
+    occluded = {21, 22, 23, 24, 25}
+    used = [{d.marker_id for d in r.detections} for r in steps if r.detections]
+    assert len(used) > 100  # frames with a pose (measured 135)
+    assert not any(ids & occluded for ids in used)
+    assert all(6 <= len(ids) <= 10 for ids in used)  # 15 markers less the 5 (measured 8-10); the solver needs 6
+    # ... while the same approach without faults uses them on every frame (measured 179 of 179; all 5 on 170)
+    _, _, _, clear = _fly_steps(_with_faults(tmp_path, ""), 0)
+    used_clear = [{d.marker_id for d in r.detections} for r in clear if r.detections]
+    assert len(used_clear) > 100 and all(ids & occluded for ids in used_clear)
+    # Bias step: injected at the first IMU sample at or after 20 s
+    (step_event,) = [ev for r in steps for ev in r.events if ev.kind == "imu_bias_step"]
+    assert 20.0 <= step_event.t_s < 20.0 + 1.0 / sc.sensors.imu_hz
+    t = np.array([r[0] for r in record])
+    err_dps = np.degrees(np.array([r[1] - r[2] for r in record]))  # (steps, 3) estimate minus truth
+    t_td = s["touchdown"]["time_s"]
+    # before the step the estimate holds the turn-on bias (measured within 0.006 deg/s over 19-20 s) ...
+    assert np.all(np.abs(err_dps[(t >= 19.0) & (t < 20.0)]) < 0.02)
+    # ... the step is 0.3 deg/s on each axis (measured error 0.297-0.303 over 20.0-20.5 s) ...
+    assert np.all(np.abs(err_dps[(t > step_event.t_s) & (t < 20.5)]) > 0.25)
+    # ... and 3 s after it the estimate has followed it, to 10 % of the step on every axis, until the
+    # touchdown (measured: within 0.03 deg/s from 2.73 s after the step on; at most 0.016 deg/s from 3 s)
+    assert np.all(np.abs(err_dps[(t >= 23.0) & (t < t_td)]) < 0.03)
+
+
+def test_the_navigator_reads_no_truth_but_its_sensor_models_and_the_evaluator_judges_it():
+    """The navigator does not import the evaluation; its fusion takes no truth
+    (``deliver(t_s)``); an evaluator beside it, owned by the Simulation, keeps
+    the per-fix records -- one per vision fix the StepResults delivered, with
+    the same fix, verdict and time -- and the IMU-only dead-reckoning twin."""
+    import ast
+    import inspect
+    from pathlib import Path
+
+    import landsim.nav.navigator as navigator_module
+    from landsim.nav.navigator import Navigator
+
+    tree = ast.parse(Path(navigator_module.__file__).read_text(encoding="utf-8"))
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert "landsim.nav.evaluation" not in imported
+    assert list(inspect.signature(Navigator.deliver).parameters) == ["self", "t_s"]
+    sim, s, e, steps = _fly_steps(load_scenario("nominal"), 2)
+    assert_landed(s)
+    assert not hasattr(sim.navigator, "fixes") and not hasattr(sim.navigator, "dead_reckoning")
+    delivered = [f for r in steps for f in r.vision_fixes]
+    records = sim.evaluator.fixes
+    assert len(records) == len(delivered) == e["vision_fixes"] > 150
+    for rec, fix in zip(records, delivered):
+        assert rec.t_s == fix.t_s and rec.accepted == fix.accepted and rec.n_markers == fix.n_markers
+        assert np.array_equal(rec.fix.R_WA, fix.R_WA) and np.array_equal(rec.vision_pos_W_m, fix.pos_W_m)
+    # each fix came from a frame whose detections were the markers it was solved from
+    frames = {round(r.frame.t_s, 6): r for r in steps if r.frame is not None}
+    assert all(len(frames[round(f.t_s, 6)].detections) == f.n_markers for f in delivered)
+    # the twin started at the first fix and drifted away from the fused estimate on the IMU alone
+    assert sim.evaluator.dead_reckoning.initialized
+    assert e["attitude_error"]["imu_dead_reckoning"]["yaw"]["rms_deg"] > 10 * e["attitude_error"]["fused"]["yaw"]["rms_deg"]

@@ -1,15 +1,21 @@
-"""Rerun recordings of episodes (landsim.io.recorder), end to end: real JSBSim
-through landsim.sim.Simulation, the real renderer, the real Rerun SDK and CLI.
+"""Rerun recordings of episodes (landsim.io.recorder), end to end: real JSBSim,
+the real renderer, the real vision and filter, the real Rerun SDK and CLI.
 
-One rendered ``nominal`` episode is flown and recorded for the module; its
-recording is read back with ``rerun.chunk.RrdReader`` and checked against the
-run summary. A second episode is interrupted mid-flight inside a ``with
-Recorder(...)`` block and must still give a complete, readable recording.
+One rendered ``nominal`` episode is flown and recorded for the module by
+``python -m landsim run nominal --estimate --record F.rrd --out D``; its
+recording is read back with ``rerun.chunk.RrdReader`` and checked against
+``D/summary.json``: the vision series (number of fixes, their times, the
+attitude errors' RMS), the detections (marker IDs and centres per frame,
+against the true marker centres projected into the same frame) and the
+estimate. A second episode is interrupted mid-flight inside a ``with
+Recorder(...)`` block and must still give a complete, readable recording
+of what its StepResults delivered. The Gymnasium env's recordings carry the
+same vision data.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import json
 import math
 import subprocess
 import sys
@@ -19,18 +25,17 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from landsim.sensing.camera import CameraPose, Intrinsics, project_points, sensor_preset
+from landsim.sensing.camera import CameraPose, Intrinsics, sensor_preset
 from landsim.sensing.camera_rig import CameraFrame
 from landsim.controllers import load_controller
-from landsim.frames import euler_to_R
-from landsim.io.scene import TIMELINE
+from landsim.frames import R_to_euler, wrap_deg
+from landsim.io.scene import AXES, TIMELINE
 from landsim.io.recorder import Recorder
 from landsim.io.replay import WebViewer, verify
-from landsim.io.report import summarise
+from landsim.nav.navigator import NavigationConfig
 from landsim.scenario import load_scenario
 from landsim.sim import Simulation
 from landsim.target import load_target
-from landsim.vision.fix import VisionFix
 
 
 def read_series(path, entity: str, component: str) -> tuple[np.ndarray, list]:
@@ -56,84 +61,43 @@ def entity_paths(path) -> set[str]:
     return {chunk.entity_path for chunk in RrdReader(path).stream()}
 
 
-def fly_recorded(sim: Simulation, rec: Recorder, *, stop_after_images: int | None = None,
-                 estimate: bool = False) -> dict:
-    """Fly an episode with the baseline autopilot into ``rec``; the true marker
-    centres, projected, stand in for the detector's output. Returns counts."""
-    sc = sim.scenario
-    ctl = load_controller("baseline")
-    target = sim.camera.target
-    counts = {"steps": 0, "frames": 0, "rendered": 0, "with_detections": 0, "last_t_s": None, "last_height_m": None}
-
-    def count(r) -> None:
-        counts["steps"] += 1
-        counts["last_t_s"], counts["last_height_m"] = r.truth.t_s, r.truth.height_m
-        if r.frame is not None:
-            counts["frames"] += 1
-            counts["rendered"] += r.frame.image is not None
-
-    r = sim.reset()
-    rec.log_reset(r)
-    count(r)
-    ctl.reset(sc)
-    while not r.done:
-        c = ctl.act(r.nav)
-        before = r.truth
-        r = sim.step(c)
-        detections = None
-        if r.frame is not None and r.frame.image is not None:
-            k = r.frame.intrinsics
-            uv = project_points(target.marker_centres_W_m, pose=r.frame.pose, intrinsics=k)
-            seen = np.all(np.isfinite(uv), axis=1) & np.all((uv >= 0) & (uv < (k.width_px, k.height_px)), axis=1)
-            detections = [(i, p) for i, p, ok in zip(target.marker_ids, uv, seen) if ok]
-            counts["with_detections"] += bool(detections)
-        extra = {}
-        if estimate:
-            # the estimate is the truth, with the filter's 1-sigma in the NavState; the vision fix
-            # is one control step old and 0.01 rad off in roll
-            extra = {"estimate": dataclasses.replace(r.nav, attitude_sigma_rad=np.array([0.01, 0.01, 0.02]))}
-            if detections is not None:
-                extra["vision"] = VisionFix(
-                    t_s=before.t_s, R_WA=euler_to_R(before.yaw_rad, before.pitch_rad, before.roll_rad + 0.01),
-                    cov_att_A=np.eye(3) * 1e-6, pos_W_m=before.pos_W_m, cov_pos_W=np.eye(3), cov_pose=np.eye(6),
-                    f_px=r.frame.intrinsics.fx_px, n_markers=len(detections), rms_px=0.1)
-        rec.log_step(r, c, detections=detections, **extra)
-        count(r)
-        if stop_after_images is not None and counts["rendered"] >= stop_after_images:
-            raise KeyboardInterrupt  # as Ctrl-C would, mid-episode
-    return counts
+def by_time(times, values) -> dict[float, object]:
+    """Rows keyed by their time rounded to the microsecond (one row per time expected)."""
+    out = {round(float(t), 6): v for t, v in zip(times, values)}
+    assert len(out) == len(times), "two rows at one time"
+    return out
 
 
 @pytest.fixture(scope="module")
-def nominal(tmp_path_factory):
-    """A recorded rendered nominal episode: (path, summary, counts)."""
-    sc = load_scenario("nominal")
-    sim = Simulation(sc, seed=0, camera="render")
-    path = tmp_path_factory.mktemp("record") / "nominal.rrd"
-    try:
-        with Recorder(path, scenario=sc, recording_name="nominal seed 0") as rec:
-            counts = fly_recorded(sim, rec)
-            assert not path.exists(), "the recording appears under its name only when closed"
-            summary = summarise(sim, controller="baseline")
-            assert rec.close(summary) == path
-    finally:
-        sim.close()
-    assert rec.closed
-    return path, summary, counts
+def recorded(tmp_path_factory):
+    """``run nominal --estimate --record``: (recording path, summary, output folder)."""
+    folder = tmp_path_factory.mktemp("record")
+    path, out = folder / "nominal.rrd", folder / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "landsim", "run", "nominal", "--estimate", "--record", str(path), "--out", str(out)],
+        capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["navigation"] == "estimate (vision: rendered images)" and summary["outcome"] == "landed"
+    return path, summary, out
 
 
-def test_recording_has_the_entity_tree(nominal):
-    path, _, _ = nominal
+def test_recording_has_the_entity_tree(recorded):
+    path, _, _ = recorded
     paths = entity_paths(path)
     expected = {
         "/world", "/world/runway", "/world/runway/markings", "/world/glide_path", "/world/target/board",
         "/world/target/markers", "/world/aircraft", "/world/aircraft/body", "/world/chase", "/world/track",
+        "/world/estimate", "/world/estimate/body",
         "/world/camera", "/world/camera/image", "/world/camera/image/detections", "/world/camera/image/projected",
         "/series/path/height", "/series/path/deviation", "/series/path/touchdown", "/series/speed",
         "/series/controls", "/series/camera/focal_mm", "/series/camera/gimbal_deg", "/series/vision/markers",
-        "/series/attitude/roll/truth", "/series/attitude/pitch/truth", "/series/attitude/yaw/truth",
         "/events", "/scenario", "/summary",
     }
+    for axis in AXES:
+        expected |= {f"/series/attitude/{axis}/{kind}" for kind in ("truth", "vision", "estimate")}
+        expected |= {f"/series/attitude_error/{axis}/{kind}" for kind in ("vision", "estimate", "sigma")}
     assert expected <= paths, f"missing: {sorted(expected - paths)}"
     # one recording and its default blueprint; only the sim timeline
     reader = RrdReader(path)
@@ -143,84 +107,178 @@ def test_recording_has_the_entity_tree(nominal):
     assert timelines == {TIMELINE}
 
 
-def test_camera_frames_and_images_are_all_logged(nominal):
-    path, summary, counts = nominal
-    assert counts["rendered"] > 100  # the vision phase of the nominal approach
+def test_camera_frames_and_images_are_all_logged(recorded):
+    path, summary, _ = recorded
+    rendered = summary["camera"]["frames_rendered"]
+    assert rendered > 150  # the vision phase of the nominal approach (measured 212)
     t_img, images = read_series(path, "world/camera/image", "EncodedImage:blob")
-    assert len(images) == counts["rendered"]
+    assert len(images) == rendered
     assert all(bytes(row[0][:2]) == b"\xff\xd8" for row in images[:3])  # one JPEG blob a row
     t_pin, _ = read_series(path, "world/camera/image", "Pinhole:image_from_camera")
-    assert len(t_pin) == counts["frames"]
+    # a frame every 1/camera_hz from the start to the end of the episode
+    camera_hz = summary["scenario_settings"]["sensors"]["camera_hz"]
+    assert len(t_pin) == math.floor(summary["flight_time_s"] * camera_hz + 1e-6) + 1
     assert set(np.round(t_img, 6)) <= set(np.round(t_pin, 6))
-    # the stand-in detections: a labelled point per marker in view, at every rendered frame
+
+
+def test_vision_fixes_are_the_summary_s(recorded):
+    """Every vision fix of the run is in the recording, at the time its image was
+    taken, and their attitude errors are the summary's."""
+    path, summary, _ = recorded
+    e = summary["estimation"]
+    t_vis, _ = read_series(path, "series/attitude/pitch/vision", "Scalars:scalars")
+    assert len(t_vis) == e["vision_fixes"] > 150  # measured 191
+    assert np.all(np.diff(t_vis) > 0)
+    assert t_vis[0] == pytest.approx(e["acquisition"]["first_fix_s"], abs=1e-9)
+    t_img, _ = read_series(path, "world/camera/image", "EncodedImage:blob")
+    assert set(np.round(t_vis, 6)) <= set(np.round(t_img, 6))  # each from a rendered image
+    phase = t_vis >= e["acquisition"]["first_accepted_s"] - 1e-9  # the report's statistics start there
+    for axis in AXES:
+        t_err, err = read_series(path, f"series/attitude_error/{axis}/vision", "Scalars:scalars")
+        assert np.array_equal(t_err, t_vis)
+        err = np.array([row[0] for row in err])[phase]
+        want = e["attitude_error"]["vision"][axis]
+        assert float(np.sqrt(np.mean(err**2))) == pytest.approx(want["rms_deg"], abs=6e-6)  # rounded to 5 places
+        assert float(np.abs(err).max()) == pytest.approx(want["max_deg"], abs=6e-6)
+
+
+def test_detections_are_the_markers_of_each_pose(recorded):
+    """Per measured frame, the markers the solver used: real marker IDs (at least
+    the solver's minimum), at the true marker centres projected into that frame
+    (within 0.25 px), on exactly the frames that gave a vision fix; the frames
+    that gave none log zero markers."""
+    path, summary, _ = recorded
+    e = summary["estimation"]
+    marker_ids = {str(i) for i in load_target(summary["scenario_settings"]["runway"]["target"]).marker_ids}
     t_det, labels = read_series(path, "world/camera/image/detections", "Points2D:labels")
-    assert len(t_det) == counts["with_detections"] > 100
-    marker_ids = load_target(load_scenario("nominal").runway.target).marker_ids
-    assert labels[0] == [str(i) for i in marker_ids]  # the first frame sees every marker
-    _, n_markers = read_series(path, "series/vision/markers", "Scalars:scalars")
-    assert n_markers[0] == [float(len(marker_ids))]
+    _, positions = read_series(path, "world/camera/image/detections", "Points2D:positions")
+    t_vis, _ = read_series(path, "series/attitude/pitch/vision", "Scalars:scalars")
+    assert np.array_equal(t_det, t_vis)  # (empty rows -- frames without a pose -- are left out)
+    min_markers = NavigationConfig().min_markers
+    for ids in labels:
+        assert set(ids) <= marker_ids and len(set(ids)) == len(ids) >= min_markers
+    t_proj, proj_labels = read_series(path, "world/camera/image/projected", "Points2D:labels")
+    _, proj_positions = read_series(path, "world/camera/image/projected", "Points2D:positions")
+    projected = by_time(t_proj, [dict(zip(ids, uv)) for ids, uv in zip(proj_labels, proj_positions)])
+    worst = 0.0
+    for t, ids, uv in zip(t_det, labels, positions):
+        true_uv = projected[round(float(t), 6)]
+        worst = max(worst, max(math.dist(p, true_uv[i]) for i, p in zip(ids, uv)))
+    assert worst < 0.25  # measured 0.11 px
+    # the marker count: one per measured frame -- those with a pose and the vision failures (0 markers)
+    t_n, n = read_series(path, "series/vision/markers", "Scalars:scalars")
+    count = by_time(t_n, [row[0] for row in n])
+    assert len(count) == e["vision_fixes"] + e["vision_failures"]
+    assert all(count[round(float(t), 6)] == len(ids) for t, ids in zip(t_det, labels))
+    assert sum(v == 0.0 for v in count.values()) == e["vision_failures"]
 
 
-def test_logged_series_match_the_run_summary(nominal):
-    path, summary, counts = nominal
+def test_estimate_series_match_the_summary(recorded):
+    """The estimate logged at every step; at the fixes' deliveries its attitude
+    error is the report's fused error (RMS within 2 %: the report reads the
+    filter right after the fix, the NavState after the step's other updates)."""
+    path, summary, _ = recorded
+    e = summary["estimation"]
+    latency = summary["scenario_settings"]["sensors"]["camera_latency_s"]
+    t_h, _ = read_series(path, "series/path/height", "Scalars:scalars")
+    t_vis, _ = read_series(path, "series/attitude/pitch/vision", "Scalars:scalars")
+    delivered = set(np.round(t_vis[t_vis >= e["acquisition"]["first_accepted_s"] - 1e-9] + latency, 6))
+    for axis in AXES:
+        t_err, err = read_series(path, f"series/attitude_error/{axis}/estimate", "Scalars:scalars")
+        assert np.array_equal(t_err, t_h[1:])  # every step but the reset
+        err = np.array([row[0] for row in err])
+        at = np.array([round(float(t), 6) in delivered for t in t_err])
+        assert at.sum() == len(delivered)
+        rms = float(np.sqrt(np.mean(err[at] ** 2)))
+        assert rms == pytest.approx(e["attitude_error"]["fused"][axis]["rms_deg"], rel=0.02)
+        _, sigma = read_series(path, f"series/attitude_error/{axis}/sigma", "Scalars:scalars")
+        assert len(sigma) == len(t_err) and all(s[0] == pytest.approx(-s[1]) and s[0] > 0 for s in sigma)
+
+
+def test_logged_series_match_the_run_summary(recorded):
+    path, summary, _ = recorded
     t, height = read_series(path, "series/path/height", "Scalars:scalars")
-    assert len(t) == counts["steps"]
+    control_hz = summary["scenario_settings"]["sensors"]["control_hz"]
+    assert len(t) == pytest.approx(summary["flight_time_s"] * control_hz + 1, abs=2)  # one row a step (and the reset)
     assert t[-1] == pytest.approx(summary["flight_time_s"], abs=1e-3)
     assert height[-1][0] == pytest.approx(summary["final"]["height_m"], abs=1e-3)
-    assert height[-1][0] == pytest.approx(counts["last_height_m"], abs=1e-9)
     assert np.all(np.diff(t) > 0)
-    t_td, h_td = read_series(path, "series/path/touchdown", "Scalars:scalars")
-    assert summary["outcome"] == "landed"
+    t_td, _ = read_series(path, "series/path/touchdown", "Scalars:scalars")
     assert len(t_td) == 1 and t_td[0] == pytest.approx(summary["touchdown"]["time_s"], abs=1e-3)
-    # controls: four values a step, the reset state has none
+    # controls: four values a step, within [-1, 1] (as applied), the reset state has none
     t_c, controls = read_series(path, "series/controls", "Scalars:scalars")
-    assert len(t_c) == counts["steps"] - 1 and all(len(row) == 4 for row in controls)
-    t_e, texts = read_series(path, "events", "TextLog:text")
+    assert len(t_c) == len(t) - 1 and all(len(row) == 4 and max(map(abs, row)) <= 1.0 for row in controls)
+    _, texts = read_series(path, "events", "TextLog:text")
     joined = "\n".join(row[0] for row in texts)
     assert "episode start" in joined and "touchdown at t = " in joined
     assert "episode ended: landed" in joined and "summary: LANDED" in joined
+    assert summary["estimation"]["events"] == []  # no faults in nominal: no WARN events, no fault markers
+    assert len(read_series(path, "series/path/fault", "Scalars:scalars")[0]) == 0
 
 
-def test_recording_passes_rerun_rrd_verify(nominal):
-    path, _, _ = nominal
+def test_recording_passes_rerun_rrd_verify(recorded):
+    path, _, _ = recorded
     assert "verified without error" in verify(path)
     RrdReader(path).store()  # needs the footer (manifest) written at close
     assert not list(path.parent.glob(f".{path.name}.*")), "no temporary file is left behind"
 
 
 def test_interrupted_recording_is_readable_to_its_last_step(tmp_path):
+    """An estimate episode recorded from its StepResults (fixes, detections, events
+    as they came) and stopped as Ctrl-C would stop it, after three rendered images."""
     sc = load_scenario("nominal")
-    sim = Simulation(sc, seed=0, camera="render")
+    sim = Simulation(sc, seed=0, camera="render", navigation="estimate")
     path = tmp_path / "interrupted.rrd"
+    ctl = load_controller("baseline")
+    steps, images = [], 0
     try:
         with pytest.raises(KeyboardInterrupt):
-            with Recorder(path, scenario=sc) as rec:
-                fly_recorded(sim, rec, stop_after_images=3, estimate=True)
+            with Recorder(path, scenario=sc, target=sim.camera.target) as rec:
+                r = sim.reset()
+                rec.log_reset(r)
+                steps.append(r)
+                ctl.reset(sc)
+                while not r.done:
+                    c = ctl.act(r.nav)
+                    r = sim.step(c)
+                    rec.log_step(r, c, estimate=r.nav)
+                    steps.append(r)
+                    images += r.frame is not None and r.frame.image is not None
+                    if images == 3:
+                        raise KeyboardInterrupt  # as Ctrl-C would, mid-episode
     finally:
         sim.close()
     assert rec.closed and path.is_file()
     assert not list(tmp_path.glob(".interrupted.rrd.*"))
     assert "verified without error" in verify(path)
     # everything up to the last step made it into the file: queued series and queued images
-    last_t = sim.logged()["t_s"][-1]
+    last_t = steps[-1].truth.t_s
     t, height = read_series(path, "series/path/height", "Scalars:scalars")
-    assert t[-1] == pytest.approx(last_t, abs=1e-9)
-    assert height[-1][0] == pytest.approx(sim.logged()["height_m"][-1], abs=1e-9)
-    assert len(t) == sim.logged()["t_s"].size
+    assert len(t) == len(steps) and t[-1] == pytest.approx(last_t, abs=1e-9)
+    assert height[-1][0] == pytest.approx(steps[-1].truth.height_m, abs=1e-9)
     t_img, _ = read_series(path, "world/camera/image", "EncodedImage:blob")
     assert len(t_img) == 3
-    # the estimate equals the truth here, so its errors are zero; the 1-sigma band is logged in degrees
+    # the estimate's errors and 1-sigma band, in degrees, are the StepResults'
     _, err = read_series(path, "series/attitude_error/roll/estimate", "Scalars:scalars")
-    assert len(err) == len(t) - 1 and max(abs(e[0]) for e in err) < 1e-9
+    want = [wrap_deg(math.degrees(r.nav.roll_rad - r.truth.roll_rad)) for r in steps[1:]]
+    assert [e[0] for e in err] == pytest.approx(want, abs=1e-9)
     _, sigma = read_series(path, "series/attitude_error/yaw/sigma", "Scalars:scalars")
-    assert sigma[-1] == pytest.approx([math.degrees(0.02), -math.degrees(0.02)])
-    # vision fixes: logged at the time their image was taken, errors against the truth of that time
+    s_deg = math.degrees(steps[-1].nav.attitude_sigma_rad[2])
+    assert sigma[-1] == pytest.approx([s_deg, -s_deg])
+    # vision fixes: the ones delivered, at the time their image was taken, errors against the truth of that time
+    fixes = [f for r in steps for f in r.vision_fixes]
+    assert len(fixes) >= 1  # the first rendered images are in range
+    truth = {round(r.truth.t_s, 6): r.truth for r in steps}
     t_vis, _ = read_series(path, "series/attitude/pitch/vision", "Scalars:scalars")
-    assert len(t_vis) == 3 and t_vis[-1] == pytest.approx(last_t - 1 / sc.sensors.control_hz, abs=1e-9)
+    assert t_vis.tolist() == pytest.approx([f.t_s for f in fixes], abs=1e-9)
     _, roll_err = read_series(path, "series/attitude_error/roll/vision", "Scalars:scalars")
-    _, yaw_err = read_series(path, "series/attitude_error/yaw/vision", "Scalars:scalars")
-    assert [e[0] for e in roll_err] == pytest.approx([math.degrees(0.01)] * 3, abs=1e-6)
-    assert [e[0] for e in yaw_err] == pytest.approx([0.0] * 3, abs=1e-6)
+    want = [wrap_deg(math.degrees(R_to_euler(f.R_WA)[2] - truth[round(f.t_s, 6)].roll_rad)) for f in fixes]
+    assert [e[0] for e in roll_err] == pytest.approx(want, abs=1e-9)
+    # detections: the markers of each measured frame
+    t_det, labels = read_series(path, "world/camera/image/detections", "Points2D:labels")
+    measured = [r for r in steps if r.frame_measured and r.detections]
+    assert t_det.tolist() == pytest.approx([r.frame.t_s for r in measured], abs=1e-9)
+    assert labels == [[str(d.marker_id) for d in r.detections] for r in measured]
     # the interruption is an ERROR event with a fault marker at the last step
     t_e, texts = read_series(path, "events", "TextLog:text")
     _, levels = read_series(path, "events", "TextLog:level")
@@ -230,8 +288,47 @@ def test_interrupted_recording_is_readable_to_its_last_step(tmp_path):
     assert t_f.tolist() == pytest.approx([last_t], abs=1e-9)
 
 
-def test_web_replay_serves_on_localhost_only(nominal):
-    path, _, _ = nominal
+def test_env_recordings_carry_the_vision_data(tmp_path):
+    """ApproachFast-v0 on the estimate, with record_path: the recording has the
+    episode's vision fixes and detections (read from its StepResults), as many
+    as the episode's evaluator recorded, and a WARN event per navigation event."""
+    import gymnasium as gym
+
+    import landsim.envs  # noqa: F401  (registers the environments)
+
+    sc_path = tmp_path / "faulty.toml"
+    base = load_scenario("nominal")
+    sc_path.write_text(f'description = "one wrong fix"\n[runway]\nheading_deg = {base.runway.heading_deg}\n'
+                       f'[approach]\nairspeed_mps = {base.approach.airspeed_mps}\n[faults]\nwrong_fix_time_s = 22.0\n')
+    env = gym.make("landsim/ApproachFast-v0", scenario=str(sc_path), record_path=str(tmp_path / "ep.rrd"))
+    policy = load_controller("baseline_env")
+    obs, info = env.reset(seed=0)
+    policy.reset(env.unwrapped.episode_scenario)
+    done = False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        done = terminated or truncated
+    sim = env.unwrapped.sim
+    fixes, events = sim.evaluator.fixes, sim.navigator.events
+    env.close()
+    path = tmp_path / "ep.rrd"
+    assert "verified without error" in verify(path)
+    assert len(fixes) > 100
+    t_vis, _ = read_series(path, "series/attitude/roll/vision", "Scalars:scalars")
+    assert t_vis.tolist() == pytest.approx([f.t_s for f in fixes], abs=1e-9)
+    _, roll_err = read_series(path, "series/attitude_error/roll/vision", "Scalars:scalars")
+    assert max(abs(e[0]) for e in roll_err) == pytest.approx(10.0, abs=0.1)  # the injected wrong fix
+    t_det, labels = read_series(path, "world/camera/image/detections", "Points2D:labels")
+    assert len(t_det) == len(fixes) and all(len(ids) >= NavigationConfig().min_markers for ids in labels)
+    _, texts = read_series(path, "events", "TextLog:text")
+    _, levels = read_series(path, "events", "TextLog:level")
+    warned = [t[0] for t, lv in zip(texts, levels) if lv == ["WARN"]]
+    assert [ev.text for ev in events] == [w for w in warned if not w.startswith(("episode ended", "summary"))]
+    assert len(events) == 2  # the injection and the rejection
+
+
+def test_web_replay_serves_on_localhost_only(recorded):
+    path, _, _ = recorded
     with WebViewer(path) as viewer:
         assert viewer.url.startswith(f"http://127.0.0.1:{viewer.port}/?url=rerun%2Bhttp://127.0.0.1:")
         page = urllib.request.urlopen(f"http://127.0.0.1:{viewer.port}/", timeout=10).read()

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from landsim.scenario import ScenarioError, builtin_scenarios, load_scenario, schema_text
+from landsim.scenario import ScenarioError, builtin_scenarios, load_scenario, scenario_from_dict, schema_text
 
 REQUIRED = {"nominal", "crosswind", "turbulent", "offset-start"}
 
@@ -110,3 +110,14 @@ def test_cli_untrimmable_scenario_exits_2_and_writes_nothing(tmp_path):
 def test_readme_shows_the_current_schema():
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
     assert schema_text() in readme, "README's scenario table is stale: paste `python -m landsim scenarios --schema`"
+
+
+def test_the_core_loop_checks_occluded_markers_against_its_target():
+    # Not only the CLI: a Simulation (and so the Gymnasium env) with the camera
+    # refuses occluded IDs that are not on the scenario's target.
+    from landsim.sim import Simulation
+
+    sc = scenario_from_dict({"faults": {"occluded_markers": "21,999"}}, name="occ")
+    with pytest.raises(ValueError, match=r"occluded_markers.*999 is not on the target 'landing'"):
+        Simulation(sc, seed=0, navigation="estimate")
+    Simulation(scenario_from_dict({"faults": {"occluded_markers": "21,22"}}, name="occ"), seed=0, navigation="estimate")

@@ -228,11 +228,12 @@ class ApproachEnv(gym.Env):
     """Fly the Skywalker X8 down the approach to a landing on the runway.
 
     Registered as ``landsim/Approach-v0`` (the camera is rendered with
-    pyrender at the camera rate within the vision range -- later the vision
-    solver and filter run in the loop on it) and ``landsim/ApproachFast-v0``
-    (no rendering, for training at physics speed -- later the fast vision
-    mode: exact marker projection plus pixel noise). Both are made with
-    ``gymnasium.make(ID, **arguments)`` once ``landsim`` is imported.
+    pyrender at the camera rate within the vision range, and the detector,
+    solver and filter run on the images) and ``landsim/ApproachFast-v0`` (no
+    rendering, for training at physics speed: vision fixes from the fast mode,
+    the exact marker projection plus calibrated pixel noise, into the same
+    solver and filter). Both are made with ``gymnasium.make(ID, **arguments)``
+    once ``landsim.envs`` is imported (``gymnasium.register_envs(landsim.envs)``).
 
     One step is one control period of the simulation, ``1 / [sensors]
     control_hz`` (40 Hz by default: JSBSim takes 3 physics steps at 120 Hz with
@@ -395,14 +396,17 @@ class ApproachEnv(gym.Env):
     action_mode: ``"surfaces"`` or ``"attitude"``.
     render_mode: ``None`` or ``"rgb_array"``: ``render()`` returns the latest
         camera frame with the marker centres drawn (red crosses, projected
-        from the true geometry for now -- the detected markers once the
-        vision solver is in the loop) on Approach-v0 once a frame has been
+        from the true geometry: a view for people, not for the agent) on
+        Approach-v0 once a frame has been
         rendered; otherwise a synthetic 640 x 480 view of the approach so far
         (height against the reference, plan view against the runway).
     reward: :class:`RewardConfig` (default weights above).
     record_path: write each episode as a Rerun recording (``.rrd``): the
         first to this file, episode n to ``<stem>-<n>.rrd``; an episode left
-        unfinished is closed at the next reset or ``close()``.
+        unfinished is closed at the next reset or ``close()``. With
+        ``observation="estimate"`` the recording carries the estimate and,
+        from each step's StepResult, the vision fixes, the detections and
+        the navigation events, as ``python -m landsim run --record`` does.
     sim_options: further keyword arguments for
         :class:`landsim.sim.Simulation`, passed through unchanged (they
         override the env's ``navigation``); ``scenario``, ``seed`` and
@@ -429,6 +433,10 @@ class ApproachEnv(gym.Env):
       Approach-v0, from the fast mode on ApproachFast-v0 -- with its 1-sigmas;
       ``observation="truth"`` flies without sensors (and, on
       ApproachFast-v0, without the camera), about 10 times faster.
+      Changed within v0 before any release (landsim 0.1.0): the shaping
+      reward terms read the true state, not the observed estimate (an
+      agent was paid for filter error); the IDs are registered by
+      ``import landsim.envs``, not by ``import landsim``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}

@@ -3,8 +3,10 @@
 :class:`Recorder` writes one episode to a ``.rrd`` file that the stock
 ``rerun`` viewer opens (rerun-sdk 0.41). Everything is logged on one timeline,
 ``"sim"``: the simulation clock, as a duration in seconds. The simulation core
-does not import this module; a shell (the CLI, a script, a test) hands each
-:class:`landsim.sim.StepResult` to the recorder::
+does not import this module; a shell (the CLI, the Gymnasium env, a script, a
+test) hands each :class:`landsim.state.StepResult` to the recorder, which
+takes from it the camera frame, the vision fixes, the detections and the
+navigation events of the step::
 
     with Recorder("run.rrd", scenario=sc) as rec:
         r = sim.reset()
@@ -43,7 +45,7 @@ y right, z down; angles in the series are degrees)::
     series/path/touchdown            marker: height at the first gear contact
     series/path/fault                marker: height at each warning / error event
     series/speed                     [airspeed, ground speed, sink rate] [m/s]
-    series/controls                  [elevator, aileron, rudder, throttle] (normalised)
+    series/controls                  [elevator, aileron, rudder, throttle] (normalised, as applied)
     series/camera/focal_mm           zoom focal length [mm]
     series/camera/gimbal_deg         [pan, tilt] [deg]
     series/vision/markers            number of markers detected in a frame (when given)
@@ -512,16 +514,25 @@ class Recorder:
                 queued.clear()
 
     def log_reset(self, result: StepResult) -> None:
-        """Log the episode's first state (from :meth:`Simulation.reset`) and its camera frame."""
+        """Log the episode's first state (from :meth:`Simulation.reset`), its camera
+        frame and what the navigation delivered with it (as :meth:`log_step` does)."""
         self._check_open()
         if not isinstance(result, StepResult):
             raise ValueError(f"result must be a landsim.sim.StepResult, got {type(result).__name__}")
         if self._started:
             raise RuntimeError("log_reset() after the episode has started: one episode per recording")
         self._start(result)
+        self._log_events(result)
         self._log_state(result, controls=None)
+        for t_fix, fix_deg in _vision_of(list(result.vision_fixes), result.truth.t_s):
+            self._log_vision(t_fix, fix_deg)
         if result.frame is not None:
-            self.log_frame(result.frame)
+            self.log_frame(result.frame, detections=result.detections if result.frame_measured else None)
+
+    def _log_events(self, result: StepResult) -> None:
+        """The step's navigation events (injected faults, rejected fixes), as warnings."""
+        for event in result.events:
+            self.log_event(event.t_s, event.text, level="WARN")
 
     def _start(self, result: StepResult) -> None:
         self._started = True
@@ -543,23 +554,32 @@ class Recorder:
         detections: Iterable[Any] | None = None,
         reprojected: Iterable[Any] | None = None,
     ) -> None:
-        """Log one control step: the true pose and the series, and the step's
-        camera frame if it has one (see :meth:`log_frame`).
+        """Log one control step: the true pose and the series, the step's
+        camera frame if it has one (see :meth:`log_frame`), and what the
+        navigation delivered in it -- read from ``result``: the vision fixes
+        (``result.vision_fixes``), the markers of the frame's pose
+        (``result.detections``, when the vision ran on the frame) and the
+        navigation events (``result.events``, as WARN events).
 
         Args:
             result: what :meth:`Simulation.step` returned.
-            controls: the controls held during the step.
+            controls: the controls requested for the step; the controls series
+                shows those the dynamics applied (``result.controls``, after
+                clipping) when the result carries them.
             estimate: the filter's state, an object with ``roll_rad``,
                 ``pitch_rad``, ``yaw_rad`` and ``pos_W_m`` (a NavState).
             estimate_sigma_rad: (3,) the filter's 1-sigma of roll, pitch, yaw;
                 default: the estimate's ``attitude_sigma_rad`` if it has one
                 that is not all zeros (a NavState from the filter).
-            vision: a vision fix delivered at this step, or a list of them: an
-                object with ``R_WA`` (a landsim.vision.fix.VisionFix) or with
-                ``roll_rad``, ``pitch_rad``, ``yaw_rad``; its ``t_s`` (default:
-                the step's) is when the image was taken -- the fix is logged at
-                that time and its error taken against the truth of that time.
-            detections, reprojected: for the step's camera frame (see :meth:`log_frame`).
+            vision: instead of ``result.vision_fixes``: a vision fix delivered
+                at this step, or a list of them: an object with ``R_WA`` (a
+                landsim.vision.fix.VisionFix or landsim.state.FixDelivery) or
+                with ``roll_rad``, ``pitch_rad``, ``yaw_rad``; its ``t_s``
+                (default: the step's) is when the image was taken -- the fix
+                is logged at that time and its error taken against the truth
+                of that time.
+            detections: instead of ``result.detections``; and ``reprojected``:
+                for the step's camera frame (see :meth:`log_frame`).
         """
         self._check_open()
         if not isinstance(result, StepResult):
@@ -569,6 +589,10 @@ class Recorder:
         if result.frame is None and (detections is not None or reprojected is not None):
             raise ValueError("detections / reprojected given for a step without a camera frame")
         t_s = _finite(result.truth.t_s, "result.truth.t_s")
+        if vision is None and result.vision_fixes:
+            vision = list(result.vision_fixes)
+        if detections is None and result.frame_measured:
+            detections = result.detections
         # check everything before logging anything
         est = None if estimate is None else _estimate_of(estimate, estimate_sigma_rad)
         if est is None and estimate_sigma_rad is not None:
@@ -576,7 +600,8 @@ class Recorder:
         fixes = [] if vision is None else _vision_of(vision, t_s)
         if not self._started:
             self._start(result)
-        self._log_state(result, controls=controls)
+        self._log_events(result)
+        self._log_state(result, controls=result.controls if result.controls is not None else controls)
         if est is not None:
             self._log_estimate(t_s, *est)
         for t_fix, fix_deg in fixes:

@@ -285,14 +285,18 @@ def estimation_report(sim: Simulation) -> dict[str, Any] | None:
     given per Euler angle (deg); consistency as the mean NEES of the fused
     attitude (3 dof) and of the full 15-state error, and the mean NIS of the
     vision updates (6 dof), each beside its two-sided 95 % interval.
+
+    Reads the Simulation's public navigation objects: the per-fix records of
+    its evaluator (``sim.evaluator.fixes``), and the navigator's counts,
+    events and filter statistics.
     """
-    nv = getattr(sim, "navigator", None)
-    if nv is None:
+    nv, ev = sim.navigator, sim.evaluator
+    if nv is None or ev is None:
         return None
     from landsim.nav.evaluation import chi2_interval, nees
     from landsim.frames import wrap_pi
 
-    fixes = nv.fixes
+    fixes = ev.fixes
     first = next((i for i, f in enumerate(fixes) if f.accepted), None)
     out: dict[str, Any] = {
         "vision_fixes": len(fixes),
@@ -300,7 +304,7 @@ def estimation_report(sim: Simulation) -> dict[str, Any] | None:
         "vision_failures": nv.vision_failures,
         "gate": {k: {"accepted": c.accepted, "rejected": c.rejected, "too_old": c.too_old, "recoveries": c.recoveries}
                  for k, c in nv.filter.counts().items()},
-        "events": [{"t_s": _r(t, 3), "text": text} for t, text in nv.events],
+        "events": [{"t_s": _r(e.t_s, 3), "text": e.text} for e in nv.events],
     }
     if first is None:
         return out

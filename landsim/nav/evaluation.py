@@ -1,9 +1,13 @@
 """Judging the navigation against the truth: attitude and error-state errors,
-NEES and its chi-square interval, and the per-fix record (truth, vision fix,
-fused and dead-reckoning estimates) that the reports are built from.
+NEES and its chi-square interval, the per-fix record (truth, vision fix,
+fused and dead-reckoning estimates) that the reports are built from, and the
+evaluator that builds those records (:class:`NavigationEvaluator`, with its
+IMU-only dead-reckoning twin of the filter).
 
 Kept out of the navigator and the filter: nothing the aircraft runs reads
-this module; only the reports, the recorder and the tests do.
+this module. The Simulation owns a :class:`NavigationEvaluator` beside its
+:class:`~landsim.nav.navigator.Navigator` and hands it what the navigator
+did and the truth; the reports and the tests read its records.
 """
 
 from __future__ import annotations
@@ -13,9 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from landsim.stats import chi2_quantile
 
-from landsim.frames import R_to_quat
+from landsim.frames import R_to_euler, R_to_quat, euler_to_R
 from landsim.frames import quat_log
-from landsim.nav.filter import NavEstimate
+from landsim.nav.filter import NavEstimate, NavFilter
 from landsim.vision.fix import VisionFix
 from landsim.validate import finite_array
 
@@ -25,6 +29,7 @@ __all__ = [
     "nees",
     "chi2_interval",
     "FixRecord",
+    "NavigationEvaluator",
 ]
 
 
@@ -99,3 +104,92 @@ class FixRecord:
     accepted: bool = True
     n_markers: int = 0
     fix: VisionFix | None = field(default=None, repr=False)  #: the measurement itself
+
+
+class NavigationEvaluator:
+    """Judges one episode's navigation against the truth, from outside the navigator.
+
+    Per vision fix it keeps a :class:`FixRecord`: the fix against the truth
+    when its image was taken, the fused estimate (right after the fix's
+    update) and a dead-reckoning twin against the truth at the delivery.
+    The twin is a second filter fed only the navigator's IMU samples from
+    the first vision fix on (initialised from the fused estimate then), so
+    that vision alone, the IMU alone and the fusion can be compared.
+
+    Args:
+        navigator: the :class:`~landsim.nav.navigator.Navigator` observed: its
+            filter (configuration and estimate) and its IMU model (whose true
+            biases and scale factors are the truth of the bias states).
+
+    The Simulation calls, per control step and in this order,
+    :meth:`on_imu` with what ``Navigator.on_inertial`` returned,
+    :meth:`on_fix_queued` when ``Navigator.on_frame`` queued a fix, and
+    :meth:`on_fix_delivered` for each fix ``Navigator.deliver`` returned.
+    """
+
+    def __init__(self, navigator):
+        self._filter: NavFilter = navigator.filter
+        self._imu = navigator.imu
+        #: the IMU-only twin of the filter (started at the first vision fix)
+        self.dead_reckoning = NavFilter(navigator.filter.config)
+        self._dr_started = False
+        #: one record per delivered vision fix whose image time has a truth, in delivery order
+        self.fixes: list[FixRecord] = []
+
+    def on_imu(self, samples) -> None:
+        """The IMU samples the navigator's filter was given (the twin predicts with them once started)."""
+        if self._dr_started:
+            for sample in samples:
+                self.dead_reckoning.predict(sample)
+
+    def on_fix_queued(self, fix: VisionFix) -> None:
+        """A vision fix was queued for the filter: the first one starts the twin at the fused estimate."""
+        if self._dr_started:
+            return
+        est = self._filter.estimate()
+        self.dead_reckoning.initialize(
+            t_s=est.t_s, R_WA=est.R_WA, vel_W_mps=est.vel_W_mps, pos_W_m=est.pos_W_m,
+            gyro_bias_A_radps=est.gyro_bias_A_radps, accel_bias_A_mps2=est.accel_bias_A_mps2, cov=est.cov,
+        )
+        self._dr_started = True
+
+    def on_fix_delivered(self, fix: VisionFix, *, accepted: bool, estimate: NavEstimate, truth_fix, truth_now) -> None:
+        """A fix reached the filter: record it against ``truth_fix`` (the truth when
+        its image was taken; None: not recorded) and the fused ``estimate`` (right
+        after its update) and the twin against ``truth_now``."""
+        if truth_fix is None:
+            return
+        est = estimate
+        imu = self._imu
+        R_fix = euler_to_R(truth_fix.yaw_rad, truth_fix.pitch_rad, truth_fix.roll_rad)
+        R_now = euler_to_R(truth_now.yaw_rad, truth_now.pitch_rad, truth_now.roll_rad)
+        dr = self.dead_reckoning.estimate()
+        self.fixes.append(
+            FixRecord(
+                t_s=fix.t_s,
+                truth_euler_rad=(truth_fix.yaw_rad, truth_fix.pitch_rad, truth_fix.roll_rad),
+                vision_euler_rad=R_to_euler(fix.R_WA),
+                truth_now_euler_rad=(truth_now.yaw_rad, truth_now.pitch_rad, truth_now.roll_rad),
+                fused_euler_rad=R_to_euler(est.R_WA),
+                dead_reckoning_euler_rad=R_to_euler(dr.R_WA),
+                vision_att_err_A_rad=attitude_error_A(fix.R_WA, R_fix),
+                fused_att_err_A_rad=attitude_error_A(est.R_WA, R_now),
+                fused_att_cov_A=est.cov[0:3, 0:3],
+                truth_pos_W_m=truth_fix.pos_W_m,
+                vision_pos_W_m=fix.pos_W_m,
+                truth_now_pos_W_m=truth_now.pos_W_m,
+                fused_pos_W_m=est.pos_W_m,
+                fused_cov=est.cov,
+                # The filter has no scale-factor states: its bias states absorb
+                # (s - 1) * (what the sensor sees), so that is the bias truth here.
+                fused_err=error_state(
+                    est, R_WA_true=R_now, vel_W_mps=truth_now.vel_W_mps, pos_W_m=truth_now.pos_W_m,
+                    gyro_bias_A_radps=imu.gyro_bias_A_radps + (imu.scale_factor_gyro - 1.0) * truth_now.rate_A_radps,
+                    accel_bias_A_mps2=imu.accel_bias_A_mps2
+                    + (imu.scale_factor_accel - 1.0) * truth_now.specific_force_A_mps2,
+                ),
+                accepted=accepted,
+                n_markers=fix.n_markers,
+                fix=fix,
+            )
+        )

@@ -6,7 +6,13 @@ step of :class:`landsim.sim.Simulation` (``navigation="estimate"``):
 1. every physics step's true body rates and specific force go through the IMU
    model (``imu_hz``) and each sample into ``NavFilter.predict``;
 2. GNSS (position, velocity) and barometric height are sampled when due and
-   queued with their latency;
+   queued with their latency. They are polled once per control step: each is
+   sampled at the first poll at or after each of its due times, which are
+   exactly one sensor period apart (counted from the previous due time, not
+   from the sample), so its mean rate is right whatever the control rate --
+   also when rates do not nest (24 Hz GNSS with 40 Hz control) and after the
+   touchdown shortens a control step. A sensor faster than the polls cannot
+   be honoured: :func:`check_sensor_rates`;
 3. at a camera frame inside the vision range a pose is measured -- from the
    rendered image (detector + solver) or, in fast mode, from the exact
    projection of the decodable markers plus calibrated pixel noise (same
@@ -14,16 +20,27 @@ step of :class:`landsim.sim.Simulation` (``navigation="estimate"``):
    encoder angles (:mod:`landsim.vision.fix`), queued with the camera latency;
 4. whatever is due is delivered to the filter, at the time it was taken
    (the filter rolls back for late measurements);
-5. the estimate becomes the :class:`~landsim.sim.NavState` the controller sees
-   (body rates: gyro minus the estimated bias; airspeed: a pitot model; weight
-   on wheels: the gear switch).
+5. the estimate becomes the :class:`~landsim.state.NavState` the controller
+   sees (body rates: gyro minus the estimated bias; airspeed: a pitot model;
+   weight on wheels: the gear switch).
+
+What the navigator uses is what the aircraft could know: its sensors'
+measurements, the frame's encoder angles and image (in fast mode the exact
+projection of the markers, which stands in for the image), and the filter.
+The truth enters only as the input of the sensor models -- IMU, GNSS and
+barometer, the pitot (airspeed + noise) and the gear switch (weight on
+wheels) -- and of the initial alignment (truth + a random error drawn from
+the filter's initial covariance).
 
 Faults from the scenario's ``[faults]`` table are injected here: camera
-outage, occluded markers, a wrong vision fix, an IMU bias step.
+outage, occluded markers, a wrong vision fix, an IMU bias step; each is an
+event (:class:`~landsim.state.NavEvent`) in :attr:`Navigator.events`.
 
-For the report, the navigator keeps per vision fix the truth, the fix and
-the fused estimate, and runs a second filter on the IMU alone from the start
-of the vision phase (dead reckoning), so that the three can be compared.
+Judging the navigation against the truth (per vision fix the truth, the fix
+and the fused estimate; the IMU-only dead-reckoning twin) is not done here
+but by :class:`landsim.nav.evaluation.NavigationEvaluator`, which observes
+the navigator from outside: the Simulation hands it the IMU samples, the fixes
+and the estimates that the methods below return, and the truth.
 """
 
 from __future__ import annotations
@@ -34,18 +51,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landsim.nav.filter import FilterConfig, NavFilter, initial_covariance
-from landsim.nav.evaluation import attitude_error_A
+from landsim.clock import PHYSICS_HZ, step_index
+from landsim.nav.filter import FilterConfig, NavEstimate, NavFilter, UpdateResult, initial_covariance
 from landsim.frames import euler_to_R, rot_x, rotvec_to_R
 from landsim.sensing.imu import ICM_20602, Imu
 from landsim.sensing.baro import MS5611, Baro
 from landsim.sensing.gnss import UBLOX_NEO_M8N, Gnss
 from landsim.sensing.delivery import DeliveryQueue
+from landsim.state import MarkerDetection, NavEvent, NavState
 from landsim.vision.fix import VisionFix, vision_fix_from_pose
-from landsim.nav.evaluation import FixRecord
 
 __all__ = [
     "NavigationConfig",
+    "check_sensor_rates",
+    "FrameLook",
+    "DeliveredFix",
     "Navigator",
 ]
 
@@ -61,6 +81,9 @@ class NavigationConfig:
     ``pixel_sigma_px``: image noise the solver assumes for the marker centres
     (the rendered chain measures 0.014-0.024 px, landsim.vision.fast; 0.05 px
     leaves room for unmodelled errors). ``airspeed_sigma_mps``: pitot noise.
+    ``lost_after_frames``: frames in a row measured without a pose after which
+    the target counts as lost (:attr:`Navigator.target_lost`: the camera's
+    zoom widens to re-acquire it).
     """
 
     imu: object = ICM_20602
@@ -75,6 +98,65 @@ class NavigationConfig:
     airspeed_sigma_mps: float = 0.3
     encoder_sigma_rad: float = float(2 * np.pi / 2**14 / math.sqrt(12))  #: quantisation of 14-bit encoders
     min_markers: int = 6
+    lost_after_frames: int = 3
+
+
+def check_sensor_rates(sensors, config: NavigationConfig) -> None:
+    """ValueError unless every polled sensor's rate can be honoured: GNSS, the
+    barometer and the camera are polled once per control step, so none may be
+    faster than ``[sensors] control_hz`` (the IMU is fed every physics step)."""
+    control = sensors.control_hz
+    for key, what, rate in (("gnss_hz", "GNSS", sensors.gnss_hz), ("camera_hz", "camera", sensors.camera_hz)):
+        if rate > control:
+            raise ValueError(f"[sensors] {key} = {rate} is above control_hz = {control}: the {what} is polled at "
+                             f"control steps; use {key} <= {control} or control_hz >= {rate}")
+    baro = config.baro
+    if baro.rate_hz > control:
+        raise ValueError(f"[sensors] control_hz = {control} is below the barometer's rate ({baro.rate_hz} Hz, "
+                         f"{baro.name}), which is polled at control steps: use control_hz >= {baro.rate_hz}")
+
+
+class _DueTimes:
+    """When a sensor of ``rate_hz`` is due, for polls at arbitrary physics steps.
+
+    Due steps are ``first, first + period, first + 2 period, ...`` (period =
+    PHYSICS_HZ / rate_hz steps); :meth:`poll` is true at the first poll at or
+    after each, and the next due step is the previous one plus one period --
+    not the poll's step plus one -- so the mean rate is exact. A poll that is
+    more than a period late (polls slower than the rate) takes one sample and
+    skips the due times it missed.
+    """
+
+    def __init__(self, rate_hz: int, first_step: int):
+        self.period = PHYSICS_HZ // int(rate_hz)
+        self.next_step = -(-int(first_step) // self.period) * self.period  # first multiple of the period >= first_step
+
+    def poll(self, step: int) -> bool:
+        if step < self.next_step:
+            return False
+        self.next_step += self.period
+        if self.next_step <= step:
+            self.next_step += ((step - self.next_step) // self.period + 1) * self.period
+        return True
+
+
+@dataclass(frozen=True)
+class FrameLook:
+    """What :meth:`Navigator.on_frame` made of a camera frame."""
+
+    measured: bool  #: the vision ran on the frame (in range, camera working, an image to look at)
+    detections: tuple[MarkerDetection, ...] = ()  #: the markers the pose was solved from; () without a pose
+    fix: VisionFix | None = None  #: the fix queued for the filter (after any injected fault), if any
+
+
+@dataclass(frozen=True)
+class DeliveredFix:
+    """A vision fix :meth:`Navigator.deliver` gave the filter: the fix, the
+    filter's verdict and its estimate right after the update."""
+
+    fix: VisionFix
+    result: UpdateResult
+    estimate: NavEstimate
 
 
 class Navigator:
@@ -101,6 +183,7 @@ class Navigator:
         if vision not in ("render", "fast"):
             raise ValueError(f"vision = {vision!r}: use 'render' or 'fast'")
         self.config = config if config is not None else NavigationConfig()
+        check_sensor_rates(scenario.sensors, self.config)
         self.scenario = scenario
         self.target = target
         self.gimbal = gimbal
@@ -127,14 +210,11 @@ class Navigator:
         if earth_rate_W_radps is not None:
             fc = dataclasses.replace(fc, earth_rate_W_radps=tuple(float(w) for w in earth_rate_W_radps))
         self.filter = NavFilter(fc)
-        self.dead_reckoning = NavFilter(fc)
-        self._dr_started = False
         self.queue: DeliveryQueue = DeliveryQueue()
-        self.last_detections: tuple[float, list] = (-1.0, [])
-        self.fixes: list[FixRecord] = []
-        self.vision_failures = 0
+        self.vision_failures = 0  #: frames measured without a pose
+        self._failures_in_a_row = 0
         self.baro_skipped = 0  #: barometer samples not fused (height already known better than its bias)
-        self.events: list[tuple[float, str]] = []
+        self.events: list[NavEvent] = []  #: every event so far, in time order
         self._fast = None
         if vision == "fast":
             from landsim.vision.fast import FastVision
@@ -173,10 +253,14 @@ class Navigator:
         self._f_prev = truth.specific_force_A_mps2.copy()
         self._f_prev2 = self._f_prev
         self._acc_w, self._acc_f, self._acc_n = np.zeros(3), np.zeros(3), 0
+        first = step_index(truth.t_s)
+        self._gnss_due = _DueTimes(self.gnss.rate_hz, first)
+        self._baro_due = _DueTimes(self.baro.rate_hz, first)
 
     # ---------------------------------------------------------------- step
-    def on_inertial(self, samples: list[tuple]) -> None:
-        """Feed the physics steps' true rates and specific forces through the IMU into the filter.
+    def on_inertial(self, samples: list[tuple]) -> list:
+        """Feed the physics steps' true rates and specific forces through the IMU into the filter;
+        returns the IMU samples (:class:`~landsim.sensing.imu.ImuSample`) the filter was given.
 
         Each IMU sample is the mean over its interval (as a real IMU's
         delta-angle / delta-velocity outputs are), taken as JSBSim's own
@@ -190,6 +274,7 @@ class Navigator:
         noise -- that the filter would take for vision outliers.
         """
         f = self.scenario.faults
+        fed = []
         for t, p, q, r, fx, fy, fz in samples:
             w_start, f_start, f_before = self._w_prev, self._f_prev, self._f_prev2
             self._w_prev, self._f_prev2, self._f_prev = np.array((p, q, r)), self._f_prev, np.array((fx, fy, fz))
@@ -199,56 +284,59 @@ class Navigator:
             if not self._bias_step_done and f.imu_bias_step_time_s >= 0.0 and t >= f.imu_bias_step_time_s:
                 self.imu.add_bias_step(gyro_A_radps=np.radians(f.imu_gyro_bias_step_dps) * np.ones(3))
                 self._bias_step_done = True
-                self.events.append((t, f"IMU gyro bias step of {f.imu_gyro_bias_step_dps} deg/s on each axis"))
+                self.events.append(NavEvent(t, "imu_bias_step", f"IMU gyro bias step of {f.imu_gyro_bias_step_dps} deg/s on each axis"))
             if not self.imu.due(t):
                 continue
             n = self._acc_n
             sample = self.imu.sample(t_s=t, rate_A_radps=self._acc_w / n, specific_force_A_mps2=self._acc_f / n)
             self._acc_w, self._acc_f, self._acc_n = np.zeros(3), np.zeros(3), 0
             self.filter.predict(sample)
-            if self._dr_started:
-                self.dead_reckoning.predict(sample)
+            fed.append(sample)
+        return fed
 
     def on_truth(self, truth) -> None:
-        """GNSS and baro samples due at this time go into the delivery queue."""
-        g = self.gnss.measure(truth)
-        if g is not None:
-            self.queue.push(g)
-        b = self.baro.measure(truth)
-        if b is not None:
-            self.queue.push(b)
+        """Poll GNSS and barometer (sensor models of ``truth``): a sample due at or
+        before ``truth.t_s`` is taken now and goes into the delivery queue."""
+        step = step_index(truth.t_s)
+        if self._gnss_due.poll(step):
+            self.queue.push(self.gnss.sample(t_s=truth.t_s, pos_W_m=truth.pos_W_m, vel_W_mps=truth.vel_W_mps))
+        if self._baro_due.poll(step):
+            self.queue.push(self.baro.sample(t_s=truth.t_s, height_m=-float(truth.pos_W_m[2])))
 
-    def on_frame(self, frame) -> None:
-        """A camera frame: measure the pose (if in range), queue the fix."""
+    def on_frame(self, frame) -> FrameLook:
+        """A camera frame: measure the pose (if in the vision range), queue the fix."""
         sc = self.scenario
         f = sc.faults
         if frame.slant_range_m > sc.sensors.vision_range_m:
-            return
+            return FrameLook(measured=False)
         if f.camera_outage_start_s >= 0.0 and f.camera_outage_start_s <= frame.t_s < f.camera_outage_start_s + f.camera_outage_length_s:
-            return
-        fix = self._measure(frame)
+            return FrameLook(measured=False)
+        measured, detections, fix = self._measure(frame)
         if fix is None:
             self.vision_failures += 1
-            return
+            self._failures_in_a_row += 1
+            return FrameLook(measured=measured, detections=detections)
+        self._failures_in_a_row = 0
         if not self._wrong_fix_done and 0.0 <= f.wrong_fix_time_s <= frame.t_s:
             # rotate the measured attitude by wrong_fix_deg about the body x axis
             fix = _replace_attitude(fix, fix.R_WA @ rot_x(math.radians(f.wrong_fix_deg)))
             self._wrong_fix_done = True
-            self.events.append((frame.t_s, f"wrong vision fix injected ({f.wrong_fix_deg} deg in roll)"))
-        if not self._dr_started:
-            self._start_dead_reckoning()
+            self.events.append(NavEvent(frame.t_s, "wrong_fix", f"wrong vision fix injected ({f.wrong_fix_deg} deg in roll)"))
         self.queue.push(_Delivered(fix, fix.t_s + sc.sensors.camera_latency_s))
+        return FrameLook(measured=True, detections=detections, fix=fix)
 
-    def deliver(self, truth_now, truth_at) -> None:
-        """Fuse everything due at ``truth_now.t_s``; ``truth_at(t)`` gives the truth at a past frame time."""
-        t_s = truth_now.t_s
+    def deliver(self, t_s: float) -> list[DeliveredFix]:
+        """Fuse everything due at ``t_s``; returns the vision fixes fused or rejected, each with the
+        filter's estimate right after its update (for an evaluator)."""
+        fixes = []
         for item in self.queue.pop_due(t_s):
             if isinstance(item, _Delivered):
                 fix = item.fix
                 res = self.filter.update_pose(fix.t_s, fix.R_WA, fix.pos_W_m, fix.cov_pose, frame="A")
                 if not res.accepted:
-                    self.events.append((t_s, f"vision fix of t = {fix.t_s:.2f} s rejected ({res.reason}, NIS {res.nis:.1f})"))
-                self._record_fix(fix, res.accepted, truth_at(fix.t_s), truth_now)
+                    self.events.append(NavEvent(t_s, "fix_rejected",
+                                                f"vision fix of t = {fix.t_s:.2f} s rejected ({res.reason}, NIS {res.nis:.1f})"))
+                fixes.append(DeliveredFix(fix, res, self.filter.estimate()))
             elif hasattr(item, "vel_W_mps"):  # GNSS
                 self.filter.update_position(item.t_s, item.pos_W_m, item.pos_cov_W_m2)
                 self.filter.update_velocity(item.t_s, item.vel_W_mps, item.vel_cov_W_m2ps2)
@@ -266,11 +354,23 @@ class Navigator:
                     self.filter.update_height(item.t_s, item.height_m, item.noise_var_m2 + var_bias)
                 else:
                     self.baro_skipped += 1
+        return fixes
 
-    def nav_state(self, truth):
-        """The controller's view: the filter's estimate at ``truth.t_s``."""
-        from landsim.state import NavState
+    @property
+    def target_lost(self) -> bool:
+        """The last ``config.lost_after_frames`` frames measured gave no pose: the target is
+        out of view (or too close to be seen whole); the camera should widen its zoom."""
+        return self._failures_in_a_row >= self.config.lost_after_frames
 
+    def pointing_estimate(self) -> NavEstimate:
+        """The filter's estimate now (after the IMU samples fed so far, before any
+        measurement still to be delivered): what the gimbal and zoom are pointed from."""
+        return self.filter.estimate()
+
+    def nav_state(self, truth) -> NavState:
+        """The controller's view at ``truth.t_s``: the filter's estimate, with
+        the airspeed of the pitot model and the weight on wheels of the gear
+        switch (sensor models of ``truth``; one pitot sample per call)."""
         est = self.filter.estimate()
         return NavState(
             t_s=truth.t_s,
@@ -280,14 +380,24 @@ class Navigator:
             pitch_rad=est.pitch_rad,
             roll_rad=est.roll_rad,
             rate_A_radps=est.rate_A_radps,
-            airspeed_mps=truth.airspeed_mps + self.config.airspeed_sigma_mps * float(self._rng_air.standard_normal()),
-            on_ground=truth.on_ground,
+            airspeed_mps=self._pitot(truth),
+            on_ground=self._gear_switch(truth),
             attitude_sigma_rad=np.array([est.roll_sigma_rad, est.pitch_sigma_rad, est.yaw_sigma_rad]),
             pos_sigma_m=est.pos_sigma_W_m,
         )
 
     # ------------------------------------------------------------ internals
-    def _measure(self, frame) -> VisionFix | None:
+    def _pitot(self, truth) -> float:
+        """Sensor model: the true airspeed plus white noise of ``config.airspeed_sigma_mps``."""
+        return truth.airspeed_mps + self.config.airspeed_sigma_mps * float(self._rng_air.standard_normal())
+
+    @staticmethod
+    def _gear_switch(truth) -> bool:
+        """Sensor model: the landing gear's weight-on-wheels switch (ideal)."""
+        return truth.on_ground
+
+    def _measure(self, frame) -> tuple[bool, tuple[MarkerDetection, ...], VisionFix | None]:
+        """(the vision ran, the markers of the pose, the fix) of one frame."""
         from landsim.vision import detect_markers, solve_detections
 
         cfg = self.config
@@ -295,72 +405,21 @@ class Navigator:
             dets = self._fast.detect(pose=frame.pose, intrinsics=frame.intrinsics, rng=self._rng_vision)
         else:
             if frame.image is None:
-                return None
+                return False, (), None
             dets = detect_markers(frame.image, self.target)
         if self._occluded:
             dets = [d for d in dets if d.marker_id not in self._occluded]
         intr = frame.intrinsics
         pm = solve_detections(dets, self.target, (intr.cx_px, intr.cy_px), pixel_sigma=cfg.pixel_sigma_px,
                               min_markers=cfg.min_markers, closed_form=False)  # the fix uses the refined pose
-        #: the markers used for the last frame's pose, (marker_id, corrected uv) pairs, and its time
-        self.last_detections = (frame.t_s, [] if pm is None else [(d.marker_id, d.uv_px) for d in pm.detections])
         if pm is None:
-            return None
+            return True, (), None
+        used = tuple(MarkerDetection(int(d.marker_id), d.uv_px) for d in pm.detections)
         R_CA = self.gimbal.R_CA_from_angles(frame.pan_encoder_rad, frame.tilt_encoder_rad)
-        return vision_fix_from_pose(
+        return True, used, vision_fix_from_pose(
             t_s=frame.t_s, R_CW=pm.R_CW, t_CW=pm.t_CW, f_px=pm.f_px, cov7=pm.cov, R_CA=R_CA,
             mount_A_m=self.gimbal.mount_A_m, n_markers=pm.n_markers, rms_px=pm.reprojection_rms_px,
             encoder_sigma_rad=cfg.encoder_sigma_rad,
-        )
-
-    def _start_dead_reckoning(self) -> None:
-        est = self.filter.estimate()
-        self.dead_reckoning.initialize(
-            t_s=est.t_s, R_WA=est.R_WA, vel_W_mps=est.vel_W_mps, pos_W_m=est.pos_W_m,
-            gyro_bias_A_radps=est.gyro_bias_A_radps, accel_bias_A_mps2=est.accel_bias_A_mps2, cov=est.cov,
-        )
-        self._dr_started = True
-
-    def _record_fix(self, fix: VisionFix, accepted: bool, truth_fix, truth_now) -> None:
-        """The fix against the truth when the image was taken; the fused and
-        dead-reckoning estimates against the truth now (the fix's delivery)."""
-        from landsim.nav.evaluation import error_state
-        from landsim.frames import R_to_euler
-
-        if truth_fix is None:
-            return
-        R_fix = euler_to_R(truth_fix.yaw_rad, truth_fix.pitch_rad, truth_fix.roll_rad)
-        R_now = euler_to_R(truth_now.yaw_rad, truth_now.pitch_rad, truth_now.roll_rad)
-        est = self.filter.estimate()
-        dr = self.dead_reckoning.estimate()
-        self.fixes.append(
-            FixRecord(
-                t_s=fix.t_s,
-                truth_euler_rad=(truth_fix.yaw_rad, truth_fix.pitch_rad, truth_fix.roll_rad),
-                vision_euler_rad=R_to_euler(fix.R_WA),
-                truth_now_euler_rad=(truth_now.yaw_rad, truth_now.pitch_rad, truth_now.roll_rad),
-                fused_euler_rad=R_to_euler(est.R_WA),
-                dead_reckoning_euler_rad=R_to_euler(dr.R_WA),
-                vision_att_err_A_rad=attitude_error_A(fix.R_WA, R_fix),
-                fused_att_err_A_rad=attitude_error_A(est.R_WA, R_now),
-                fused_att_cov_A=est.cov[0:3, 0:3],
-                truth_pos_W_m=truth_fix.pos_W_m,
-                vision_pos_W_m=fix.pos_W_m,
-                truth_now_pos_W_m=truth_now.pos_W_m,
-                fused_pos_W_m=est.pos_W_m,
-                fused_cov=est.cov,
-                # The filter has no scale-factor states: its bias states absorb
-                # (s - 1) * (what the sensor sees), so that is the bias truth here.
-                fused_err=error_state(
-                    est, R_WA_true=R_now, vel_W_mps=truth_now.vel_W_mps, pos_W_m=truth_now.pos_W_m,
-                    gyro_bias_A_radps=self.imu.gyro_bias_A_radps + (self.imu.scale_factor_gyro - 1.0) * truth_now.rate_A_radps,
-                    accel_bias_A_mps2=self.imu.accel_bias_A_mps2
-                    + (self.imu.scale_factor_accel - 1.0) * truth_now.specific_force_A_mps2,
-                ),
-                accepted=accepted,
-                n_markers=fix.n_markers,
-                fix=fix,
-            )
         )
 
 

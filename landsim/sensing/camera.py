@@ -292,7 +292,14 @@ class AutoZoom:
         """Move the zoom towards :meth:`desired_focal_mm` for ``dt_s`` seconds
         at most at the lens' zoom speed; returns the new focal length [mm]."""
         non_negative(dt_s, "AutoZoom.step.dt_s", allow_inf=False)
-        goal = self.desired_focal_mm(outline_W_m=outline_W_m, pose=pose)
+        return self.step_to(self.desired_focal_mm(outline_W_m=outline_W_m, pose=pose), dt_s=dt_s)
+
+    def step_to(self, goal: float, *, dt_s: float) -> float:
+        """Move the zoom towards ``goal`` [mm] for ``dt_s`` seconds at most at the
+        lens' zoom speed (e.g. wider, to re-acquire a target that left the frame);
+        returns the new focal length [mm]."""
+        non_negative(dt_s, "AutoZoom.step_to.dt_s", allow_inf=False)
+        positive(goal, "AutoZoom.step_to.goal")
         max_step = self.lens.max_log_rate_per_s * dt_s
         log_step = np.clip(np.log(goal / self.focal_mm), -max_step, max_step)
         self.focal_mm = self.lens.clamp(self.focal_mm * np.exp(log_step))

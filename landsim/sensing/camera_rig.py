@@ -6,6 +6,23 @@ renderer is attached -- the image is drawn for the true camera pose and the
 current intrinsics. Everything in between frames is left alone: only the
 frames that are needed are rendered.
 
+Pointing: a real aircraft aims its gimbal and zoom from what it believes,
+so both are driven from a :class:`Pointing` -- the navigation's estimate of
+the attitude and position -- when one is given (the truth otherwise: the
+truth loop has no estimate). The gimbal turns to put the target centre,
+as seen from the estimated pose, on the optical axis; the zoom frames the
+target as seen from the camera pose the estimate predicts. The image is
+always rendered for the TRUE camera pose: the gimbal's actual angles on the
+true airframe. Re-acquisition: when the target's predicted image position
+is off the sensor (the gimbal still slewing or at a limit), or the caller
+says the target is lost (``search``: the vision has stopped finding it, e.g.
+after a bad estimate), the zoom widens at the lens' speed instead, while the
+gimbal keeps slewing to the estimate-predicted direction -- by at most
+:attr:`CameraRigConfig.search_zoom_out` from the focal length that frames
+the target (wider still, its markers would be too small to read), so a
+pointing error of up to about the half-width of that wider view is found
+again; the target seen, the zoom closes in again.
+
 The rig is a sensor of the core loop (:class:`landsim.sim.Simulation`); its
 output, :class:`CameraFrame`, carries both the truth (camera pose, gimbal
 angles) and what the aircraft knows (encoder angles, focal length command).
@@ -22,24 +39,33 @@ from landsim.world.dynamics import TruthState
 from landsim.frames import euler_to_R
 from landsim.target import Target
 
-__all__ = ["CameraRigConfig", "CameraFrame", "CameraRig"]
+__all__ = ["CameraRigConfig", "CameraFrame", "Pointing", "CameraRig"]
 
 
 @dataclass(frozen=True)
 class CameraRigConfig:
     """Camera, lens, gimbal and encoders of the aircraft (defaults: the paper's
     1292 x 964 sensor with 3.75 um pixels, an 8-200 mm zoom framing the target
-    at 70 % of the frame, the X8's under-nose gimbal, 14-bit encoders)."""
+    at 70 % of the frame, the X8's under-nose gimbal, 14-bit encoders).
+
+    ``search_zoom_out``: while the target is lost, the zoom widens to this
+    factor below the focal length that frames it, no further (2: at the
+    default framing and 3 px ring dots the fast mode still reads 5-8 of the
+    landing target's 15 markers at 150-60 m; at 3 none).
+    """
 
     sensor: str = "1292x964"
     lens: cam.ZoomLensConfig = field(default_factory=cam.ZoomLensConfig)
     auto_zoom: cam.AutoZoomConfig = field(default_factory=cam.AutoZoomConfig)
     gimbal: cam.GimbalConfig = field(default_factory=cam.GimbalConfig)
     encoder: cam.EncoderConfig = field(default_factory=cam.EncoderConfig)
+    search_zoom_out: float = 2.0
 
     def __post_init__(self) -> None:
         if self.sensor not in cam.SENSOR_PRESETS:
             raise ValueError(f"CameraRigConfig.sensor = {self.sensor!r}: use one of {', '.join(sorted(cam.SENSOR_PRESETS))}")
+        if not (isinstance(self.search_zoom_out, (int, float)) and 1.0 <= self.search_zoom_out < float("inf")):
+            raise ValueError(f"CameraRigConfig.search_zoom_out must be a number >= 1, got {self.search_zoom_out!r}")
 
 
 @dataclass(frozen=True)
@@ -56,6 +82,20 @@ class CameraFrame:
     tilt_encoder_rad: float
     slant_range_m: float  #: distance from the camera to the target centre
     image: np.ndarray | None = None  #: (H, W, 3) uint8, when rendered
+
+
+@dataclass(frozen=True)
+class Pointing:
+    """The aircraft pose the gimbal and the zoom are pointed from (the
+    navigation's estimate, or the truth where there is none)."""
+
+    R_WA: np.ndarray  #: (3, 3) attitude, p_W = R_WA p_A
+    pos_W_m: np.ndarray  #: (3,) CG position in W, m
+
+    @staticmethod
+    def of(state) -> "Pointing":
+        """From a state with ``yaw_rad``, ``pitch_rad``, ``roll_rad`` and ``pos_W_m`` (TruthState, NavState)."""
+        return Pointing(R_WA=euler_to_R(state.yaw_rad, state.pitch_rad, state.roll_rad), pos_W_m=state.pos_W_m)
 
 
 class CameraRig:
@@ -103,30 +143,53 @@ class CameraRig:
     def renders(self) -> bool:
         return self._renderer is not None
 
-    def reset(self, truth: TruthState) -> None:
-        """Point the gimbal and set the zoom for the initial state at once."""
-        R_WA = euler_to_R(truth.yaw_rad, truth.pitch_rad, truth.roll_rad)
-        pan, tilt = self.gimbal.angles_to_point(R_WA=R_WA, p_W_aircraft_m=truth.pos_W_m, p_W_point_m=self.target.centre_W_m)
+    def reset(self, truth: TruthState, *, pointing: Pointing | None = None) -> None:
+        """Point the gimbal and set the zoom for the initial state at once, from
+        ``pointing`` (default: the truth)."""
+        aim = pointing if pointing is not None else Pointing.of(truth)
+        pan, tilt = self.gimbal.angles_to_point(R_WA=aim.R_WA, p_W_aircraft_m=aim.pos_W_m,
+                                                p_W_point_m=self.target.centre_W_m)
         self.gimbal = cam.Gimbal(config=self.config.gimbal, pan_rad=pan, tilt_rad=tilt)
-        pose = self.gimbal.camera_pose(R_WA=R_WA, p_W_aircraft_m=truth.pos_W_m)
+        pose = self.gimbal.camera_pose(R_WA=aim.R_WA, p_W_aircraft_m=aim.pos_W_m)
         self.zoom.focal_mm = self.zoom.desired_focal_mm(outline_W_m=self.target.outline_W_m, pose=pose)
         self._last_t = truth.t_s
 
-    def frame(self, truth: TruthState, *, render: bool = True) -> CameraFrame:
+    def frame(
+        self,
+        truth: TruthState,
+        *,
+        render: bool = True,
+        max_range_m: float | None = None,
+        pointing: Pointing | None = None,
+        search: bool = False,
+    ) -> CameraFrame:
         """Step gimbal and zoom to ``truth.t_s`` and take a frame (rendered if
-        the rig renders and ``render`` is true)."""
+        the rig renders, ``render`` is true and the camera's slant range to the
+        target, :attr:`CameraFrame.slant_range_m`, is at most ``max_range_m``).
+
+        Gimbal and zoom are pointed from ``pointing`` (default: the truth);
+        with ``search`` (the target is lost) the zoom widens (module docstring).
+        """
         if self._last_t is None:
-            self.reset(truth)
+            self.reset(truth, pointing=pointing)
         dt = max(truth.t_s - self._last_t, 0.0)
         self._last_t = truth.t_s
         R_WA = euler_to_R(truth.yaw_rad, truth.pitch_rad, truth.roll_rad)
-        self.gimbal.step(R_WA=R_WA, p_W_aircraft_m=truth.pos_W_m, p_W_point_m=self.target.centre_W_m, dt_s=dt)
-        pose = self.gimbal.camera_pose(R_WA=R_WA, p_W_aircraft_m=truth.pos_W_m)
-        focal_mm = self.zoom.step(outline_W_m=self.target.outline_W_m, pose=pose, dt_s=dt)
+        aim = pointing if pointing is not None else Pointing(R_WA=R_WA, pos_W_m=truth.pos_W_m)
+        self.gimbal.step(R_WA=aim.R_WA, p_W_aircraft_m=aim.pos_W_m, p_W_point_m=self.target.centre_W_m, dt_s=dt)
+        pose = self.gimbal.camera_pose(R_WA=R_WA, p_W_aircraft_m=truth.pos_W_m)  # the true pose: rendered
+        pose_aim = pose if pointing is None else self.gimbal.camera_pose(R_WA=aim.R_WA, p_W_aircraft_m=aim.pos_W_m)
+        if search or not self._target_predicted_in_view(pose_aim):
+            framing = self.zoom.desired_focal_mm(outline_W_m=self.target.outline_W_m, pose=pose_aim)
+            goal = max(framing / self.config.search_zoom_out, self.config.lens.focal_min_mm)
+            focal_mm = self.zoom.step_to(goal, dt_s=dt)
+        else:
+            focal_mm = self.zoom.step(outline_W_m=self.target.outline_W_m, pose=pose_aim, dt_s=dt)
         intrinsics = cam.Intrinsics.from_focal_length(sensor=self.sensor, focal_mm=focal_mm)
         pan_enc, tilt_enc = self.gimbal.read_encoders(encoder=self.config.encoder, rng=self._rng)
+        slant_range_m = float(np.linalg.norm(self.target.centre_W_m - pose.p_W_m))
         image = None
-        if render and self._renderer is not None:
+        if render and self._renderer is not None and (max_range_m is None or slant_range_m <= max_range_m):
             image = self._renderer.render_pose(pose=pose, intrinsics=intrinsics)
         return CameraFrame(
             t_s=truth.t_s,
@@ -137,9 +200,15 @@ class CameraRig:
             tilt_rad=self.gimbal.state.tilt_rad,
             pan_encoder_rad=pan_enc,
             tilt_encoder_rad=tilt_enc,
-            slant_range_m=float(np.linalg.norm(self.target.centre_W_m - pose.p_W_m)),
+            slant_range_m=slant_range_m,
             image=image,
         )
+
+    def _target_predicted_in_view(self, pose: cam.CameraPose) -> bool:
+        """The target centre, seen from ``pose`` with the current focal length, is on the sensor."""
+        intr = cam.Intrinsics.from_focal_length(sensor=self.sensor, focal_mm=self.zoom.focal_mm)
+        u, v = cam.project_points(self.target.centre_W_m, pose=pose, intrinsics=intr)[0]
+        return bool(0.0 <= u <= intr.width_px - 1 and 0.0 <= v <= intr.height_px - 1)  # (NaN behind the camera: False)
 
     def close(self) -> None:
         if self._renderer is not None:

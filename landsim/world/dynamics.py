@@ -37,6 +37,8 @@ __all__ = [
     "TrimError",
     "Prop",
     "PROPS",
+    "INTEGRATORS",
+    "INTEGRATOR_CODES",
     "Controls",
     "TruthState",
     "Touchdown",
@@ -147,7 +149,29 @@ PROPS: dict[str, Prop] = {
         Prop("velocities/v-fps", "ft/s", "body-y velocity relative to the air", FT),
         Prop("velocities/w-fps", "ft/s", "body-z velocity relative to the air", FT),
         Prop("simulation/do_simple_trim", "1", "run JSBSim's trim (0 = longitudinal, 1 = full)"),
+        # --- integrators, set at load (INTEGRATORS)
+        Prop("simulation/integrator/rate/rotational", "1", "integrator of the body rates from the angular accelerations"),
+        Prop("simulation/integrator/rate/translational", "1", "integrator of the velocity from the accelerations"),
+        Prop("simulation/integrator/position/rotational", "1", "integrator of the attitude from the body rates"),
+        Prop("simulation/integrator/position/translational", "1", "integrator of the position from the velocity"),
     ]
+}
+
+#: JSBSim's integrator codes (FGPropagate's eIntegrateType).
+INTEGRATOR_CODES = {"none": 0, "rectangular Euler": 1, "trapezoidal": 2, "Adams-Bashforth 2": 3,
+                    "Adams-Bashforth 3": 4, "Adams-Bashforth 4": 5}
+
+#: The integrators set at load and checked (read back): the IMU model of
+#: :meth:`landsim.nav.navigator.Navigator.on_inertial` assumes that the
+#: attitude advances with the body rate at the start of each physics step
+#: (rectangular Euler) and the velocity with the Adams-Bashforth-2 mean of
+#: the accelerations. The other two are JSBSim 1.3's defaults, pinned so
+#: that the episode does not depend on them.
+INTEGRATORS: dict[str, str] = {
+    "simulation/integrator/rate/rotational": "rectangular Euler",
+    "simulation/integrator/rate/translational": "Adams-Bashforth 2",
+    "simulation/integrator/position/rotational": "rectangular Euler",
+    "simulation/integrator/position/translational": "Adams-Bashforth 3",
 }
 
 # Short names used below; each refers to a declared property (KeyError otherwise).
@@ -325,6 +349,9 @@ class Dynamics:
         for name in PROPS:
             if not pm.hasNode(name):
                 raise RuntimeError(f"JSBSim property '{name}' is missing for aircraft '{aircraft}'")
+        for name, integrator in INTEGRATORS.items():
+            self._fdm[name] = INTEGRATOR_CODES[integrator]
+        self.check_integrators()
         self._read_nodes = [pm.get_node(n, False) for n in _STATE_READ]
         self._to_si = [PROPS[n].to_si for n in _STATE_READ]
         self._time_node = pm.get_node("simulation/sim-time-sec", False)
@@ -354,6 +381,23 @@ class Dynamics:
         self._mass_kg = 0.0
         self._state: TruthState | None = None
         self.touchdown: Touchdown | None = None
+        #: the controls JSBSim was given in the last :meth:`step` (after clipping); the trim's after :meth:`reset`
+        self.applied_controls: Controls | None = None
+
+    def integrators(self) -> dict[str, str]:
+        """JSBSim's integrators now, read back: property -> name (of :data:`INTEGRATOR_CODES`)."""
+        names = {code: name for name, code in INTEGRATOR_CODES.items()}
+        return {p: names.get(int(self._fdm[p]), f"code {self._fdm[p]:g}") for p in INTEGRATORS}
+
+    def check_integrators(self) -> None:
+        """Raise RuntimeError unless JSBSim runs the integrators of :data:`INTEGRATORS`."""
+        now = self.integrators()
+        wrong = {p: v for p, v in now.items() if v != INTEGRATORS[p]}
+        if wrong:
+            raise RuntimeError(
+                "JSBSim's integrators are not those the IMU model assumes: "
+                + ", ".join(f"{p} is {v}, expected {INTEGRATORS[p]}" for p, v in wrong.items())
+            )
 
     @staticmethod
     def _contact_types(xml_path) -> tuple[str, ...]:
@@ -442,6 +486,8 @@ class Dynamics:
             fdm["atmosphere/turbulence/milspec/severity"] = int(turbulence.severity)
         self._mass_kg = fdm["inertia/mass-slugs"] * SLUG
         self.touchdown = None
+        self.check_integrators()  # (run_ic and the trim keep them; checked, as the IMU model depends on them)
+        self.applied_controls = self.trim_controls()
         self._state = self._read_state()
         return self._state
 
@@ -504,6 +550,8 @@ class Dynamics:
             raise ValueError(f"controls must be finite numbers, got {controls}")
         # Commands outside [-1, 1] are clipped to it.
         e, a, r, thr = (-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in (e, a, r, thr))
+        self.applied_controls = controls if (e, a, r, thr) == (controls.elevator, controls.aileron, controls.rudder,
+                                                               controls.throttle) else Controls(e, a, r, thr)
         values = (e, a, r, max(thr, 0.0), max(-thr, 0.0), max(-thr, 0.0))
         for node, v in zip(self._ctrl_nodes, values):
             node.set_double_value(v)
