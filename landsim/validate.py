@@ -49,7 +49,10 @@ def positive(value, name: str, *, allow_inf: bool = False) -> float:
 def finite_array(value, shape: tuple[int, ...], name: str, *, read_only: bool = False) -> np.ndarray:
     """``value`` as a float array of ``shape`` with finite entries (a copy, made
     read-only with ``read_only=True``; otherwise no copy when it already is one)."""
-    a = np.array(value, dtype=float) if read_only else np.asarray(value, dtype=float)
+    try:
+        a = np.array(value, dtype=float) if read_only else np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a finite array of shape {shape}, got {value!r}") from exc
     if a.shape != shape or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be a finite array of shape {shape}, got {value!r}")
     if read_only:
@@ -98,17 +101,12 @@ def is_int(value: Any) -> bool:
 
 
 def vector(value, n: int, name: str) -> np.ndarray:
-    """``value`` flattened to a finite float array of shape (n,)."""
+    """``value`` (any array of ``n`` numbers, e.g. (n,) or (1, n)) as a finite float array of shape (n,)."""
     try:
-        a = np.asarray(value, dtype=float).reshape(-1)
+        flat = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be {n} numbers") from exc
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have {n} elements, got shape {np.shape(value)}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a}")
-    return a
-
+        raise ValueError(f"{name} must be {n} numbers, got {value!r}") from exc
+    return finite_array(flat, (n,), name)
 
 def points2(value, name: str) -> np.ndarray:
     """``value`` as a finite float array of N 2-D points, shape (N, 2)."""
@@ -123,26 +121,13 @@ def points2(value, name: str) -> np.ndarray:
     return a
 
 
-def matrix33(value, name: str) -> np.ndarray:
-    """``value`` as a finite float (3, 3) array."""
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a (3, 3) array") from exc
-    if a.shape != (3, 3):
-        raise ValueError(f"{name} must have shape (3, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a
-
-
 def rotation(value, name: str, *, tol: float) -> np.ndarray:
     """``value`` as a (3, 3) proper rotation: finite, orthonormal within
     ``tol`` (largest entry of ``|R^T R - I|``) and det R > 0."""
-    a = matrix33(value, name)
+    a = finite_array(value, (3, 3), name)
     if np.max(np.abs(a.T @ a - np.eye(3))) > tol or np.linalg.det(a) < 0.0:
         raise ValueError(f"{name} is not a proper rotation matrix (orthonormal, det +1) within {tol}")
     return a
 
 
-__all__ += ["vector", "points2", "matrix33", "rotation"]
+__all__ += ["vector", "points2", "rotation"]

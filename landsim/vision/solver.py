@@ -107,7 +107,7 @@ def project(world_xy, R_CW, t_CW, f_px, principal_point) -> np.ndarray:
             not in front of the camera (z_C <= 0).
     """
     W = validate.points2(world_xy, "world_xy")
-    R = validate.matrix33(R_CW, "R_CW")
+    R = validate.finite_array(R_CW, (3, 3), "R_CW")
     t = validate.vector(t_CW, 3, "t_CW")
     f = validate.positive(f_px, "f_px")
     pp = validate.vector(principal_point, 2, "principal_point")
