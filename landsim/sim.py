@@ -24,7 +24,7 @@ controls applied -- is on its :class:`~landsim.state.StepResult`, which is
 what shells (CLI, recorder, env) read.
 
 Randomness: every noise source draws from its own ``numpy.random.Generator``,
-made from the run seed and a fixed per-component key (:data:`RNG_STREAMS`), so
+made from the run seed and a fixed per-component key (:data:`landsim.rng.RNG_STREAMS`), so
 the same seed gives the same episode bit for bit and adding a component does
 not change another's noise.
 """

@@ -82,7 +82,7 @@ def divisor_rate_hz(rate_hz, name: str) -> int:
 
 def generator(rng) -> np.random.Generator:
     if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator (see landsim.sim.make_rng), got {type(rng).__name__}")
+        raise ValueError(f"rng must be a numpy.random.Generator (see landsim.rng.make_rng), got {type(rng).__name__}")
     return rng
 
 

@@ -10,7 +10,7 @@ in the env and in ``python -m landsim run --controller saved.zip``:
   frame, scale and physical bounds; the Box bounds are built from it.
 * :data:`ACTION_FIELDS` -- the action indices of each action mode.
 * :class:`ApproachInterface` -- for one scenario: ``observe(nav)`` (a
-  :class:`landsim.sim.NavState` to the scaled float32 vector) and
+  :class:`landsim.state.NavState` to the scaled float32 vector) and
   ``controls(action, nav)`` (an action in [-1, 1]^4 to
   :class:`landsim.world.dynamics.Controls`, through the attitude mode's inner loops
   when that mode is used).

@@ -518,7 +518,7 @@ class Recorder:
         frame and what the navigation delivered with it (as :meth:`log_step` does)."""
         self._check_open()
         if not isinstance(result, StepResult):
-            raise ValueError(f"result must be a landsim.sim.StepResult, got {type(result).__name__}")
+            raise ValueError(f"result must be a landsim.state.StepResult, got {type(result).__name__}")
         if self._started:
             raise RuntimeError("log_reset() after the episode has started: one episode per recording")
         self._start(result)
@@ -583,7 +583,7 @@ class Recorder:
         """
         self._check_open()
         if not isinstance(result, StepResult):
-            raise ValueError(f"result must be a landsim.sim.StepResult, got {type(result).__name__}")
+            raise ValueError(f"result must be a landsim.state.StepResult, got {type(result).__name__}")
         if not isinstance(controls, Controls):
             raise ValueError(f"controls must be a landsim.world.dynamics.Controls, got {type(controls).__name__}")
         if result.frame is None and (detections is not None or reprojected is not None):

@@ -86,7 +86,7 @@ class Baro:
     Args:
         spec: the sensor's figures.
         rng: this sensor's generator (e.g. ``make_rng(seed, "baro")`` once the
-            stream exists in :data:`landsim.sim.RNG_STREAMS`).
+            stream exists in :data:`landsim.rng.RNG_STREAMS`).
     """
 
     def __init__(self, spec: BaroSpec, rng: np.random.Generator):

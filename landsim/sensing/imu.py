@@ -18,7 +18,7 @@ until then. Rates are integer divisors of the physics rate
 whose index is a multiple of ``PHYSICS_HZ // rate_hz``.
 
 Randomness: every model takes its own ``numpy.random.Generator`` (from
-:func:`landsim.sim.make_rng`) and draws a fixed number of variates per sample,
+:func:`landsim.rng.make_rng`) and draws a fixed number of variates per sample,
 whatever effects are switched on, so that the stream stays aligned; the same
 generator state gives the same samples bit for bit. No global RNG.
 
