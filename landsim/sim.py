@@ -291,8 +291,8 @@ class Simulation:
             return None
         from landsim.sensing.camera_rig import Pointing
 
-        est = self.navigator.pointing_estimate()
-        return Pointing(R_WA=est.R_WA, pos_W_m=est.pos_W_m)
+        R_WA, pos_W_m = self.navigator.pointing_estimate()
+        return Pointing(R_WA=R_WA, pos_W_m=pos_W_m)
 
     def _take_frame(self, truth: TruthState):
         """A camera frame: always steps gimbal and zoom (pointed from :meth:`_pointing`,

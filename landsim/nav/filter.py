@@ -935,6 +935,13 @@ class NavFilter:
         k = _P.start + 2
         return float(self.kf.P[k, k])
 
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The current attitude ``R_WA`` (3, 3) and position ``p_W`` (3,), m: the
+        part of :meth:`estimate` that pointing needs, without the covariances."""
+        self._require_init()
+        self._catch_up()
+        return quat_to_R(self._q.tolist(), normalise=False), self._p.copy()
+
     def estimate(self) -> NavEstimate:
         """The current estimate (at :attr:`t_s`) as typed values, with 1-sigmas."""
         self._require_init()

@@ -362,10 +362,11 @@ class Navigator:
         out of view (or too close to be seen whole); the camera should widen its zoom."""
         return self._failures_in_a_row >= self.config.lost_after_frames
 
-    def pointing_estimate(self) -> NavEstimate:
-        """The filter's estimate now (after the IMU samples fed so far, before any
-        measurement still to be delivered): what the gimbal and zoom are pointed from."""
-        return self.filter.estimate()
+    def pointing_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """The filter's attitude ``R_WA`` and position ``p_W`` now (after the IMU
+        samples fed so far, before any measurement still to be delivered): what
+        the gimbal and zoom are pointed from."""
+        return self.filter.pose()
 
     def nav_state(self, truth) -> NavState:
         """The controller's view at ``truth.t_s``: the filter's estimate, with

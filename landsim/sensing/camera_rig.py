@@ -205,10 +205,16 @@ class CameraRig:
         )
 
     def _target_predicted_in_view(self, pose: cam.CameraPose) -> bool:
-        """The target centre, seen from ``pose`` with the current focal length, is on the sensor."""
-        intr = cam.Intrinsics.from_focal_length(sensor=self.sensor, focal_mm=self.zoom.focal_mm)
-        u, v = cam.project_points(self.target.centre_W_m, pose=pose, intrinsics=intr)[0]
-        return bool(0.0 <= u <= intr.width_px - 1 and 0.0 <= v <= intr.height_px - 1)  # (NaN behind the camera: False)
+        """The target centre, seen from ``pose`` with the current focal length, is on
+        the sensor (the pinhole projection of :func:`landsim.sensing.camera.project_points`
+        with :meth:`Intrinsics.from_focal_length`'s principal point, in scalars: every frame)."""
+        x, y, z = ((self.target.centre_W_m - pose.p_W_m) @ pose.R_WC).tolist()  # p_C = R_CW (p_W - p_cam)
+        if not z > 0.0:
+            return False  # behind the camera
+        f_px = self.sensor.focal_px(self.zoom.focal_mm)
+        w, h = self.sensor.width_px, self.sensor.height_px
+        u, v = f_px * x / z + (w - 1) / 2.0, f_px * y / z + (h - 1) / 2.0
+        return 0.0 <= u <= w - 1 and 0.0 <= v <= h - 1
 
     def close(self) -> None:
         if self._renderer is not None:
