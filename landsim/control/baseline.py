@@ -35,7 +35,6 @@ from landsim.state import NavState
 
 __all__ = ["AutopilotGains", "BaselineAutopilot", "MAIN_GEAR_A_M"]
 
-_clip = clip
 
 #: The X8's main-wheel contact point relative to the CG in the body frame
 #: (x fwd, y right, z down), uncompressed (aircraft/x8), m.
@@ -100,12 +99,12 @@ class BaselineAutopilot:
         h_ref, slope = self.height_reference(x)
         flaring = x >= self._x_flare
         k_h = g.k_h_flare if flaring else g.k_h
-        climb_c = gs * slope + _clip(k_h * (h_ref - h_wheels), -2.0, 2.0)
+        climb_c = gs * slope + clip(k_h * (h_ref - h_wheels), -2.0, 2.0)
         gamma_c = math.atan2(climb_c, max(gs, 1.0))
         gamma = math.atan2(-vz, max(gs, 1.0))
         e_gamma = gamma_c - gamma
-        self._i_gamma = _clip(self._i_gamma + g.k_i_gamma * e_gamma * dt, -0.2, 0.35)
-        theta_c = _clip(self._i_gamma + gamma_c + g.k_gamma * e_gamma, math.radians(-15), math.radians(15))
+        self._i_gamma = clip(self._i_gamma + g.k_i_gamma * e_gamma * dt, -0.2, 0.35)
+        theta_c = clip(self._i_gamma + gamma_c + g.k_gamma * e_gamma, math.radians(-15), math.radians(15))
 
         # ---- pitch loop -> elevator (+ = nose down)
         elevator = self.loops.elevator(theta_c, nav.pitch_rad, q, dt)
@@ -115,12 +114,12 @@ class BaselineAutopilot:
         throttle = self.loops.throttle(v_c, nav.airspeed_mps, dt)
 
         # ---- lateral: course field on the centre line
-        self._i_y = _clip(self._i_y + y * dt, -200.0, 200.0)
+        self._i_y = clip(self._i_y + y * dt, -200.0, 200.0)
         chi_c = -g.course_max_rad * (2.0 / math.pi) * math.atan(y / g.course_scale_m) - g.k_i_y * self._i_y
         chi = math.atan2(vy, vx) if gs > 1.0 else nav.yaw_rad
         e_chi = (chi_c - chi + math.pi) % (2 * math.pi) - math.pi
         bank_max = g.bank_max_low_rad if h_wheels < g.low_height_m else g.bank_max_rad
-        phi_c = _clip(g.k_chi * e_chi, -bank_max, bank_max)
+        phi_c = clip(g.k_chi * e_chi, -bank_max, bank_max)
         aileron = self.loops.aileron(phi_c, nav.roll_rad, p)
         return Controls(elevator=elevator, aileron=aileron, rudder=0.0, throttle=throttle)
 
@@ -131,12 +130,12 @@ class BaselineAutopilot:
         since = nav.t_s - self._t_touch
         # Lower the nose gently, then hold it down; brake once it is down.
         e_theta = math.radians(-1.0) - nav.pitch_rad
-        elevator = _clip(-1.0 * e_theta + 0.1 * q, -0.3, 0.6)
+        elevator = clip(-1.0 * e_theta + 0.1 * q, -0.3, 0.6)
         # Wings level against the crosswind's roll moment (dihedral effect of the
         # sideslip once the wheels align the aircraft with the runway).
-        self._i_roll = _clip(self._i_roll - g.k_i_roll_ground * nav.roll_rad * dt, -1.0, 1.0)
-        aileron = _clip(self._i_roll - g.k_roll_ground * nav.roll_rad - g.k_p_ground * p, -1.0, 1.0)
-        steer = _clip(-g.k_steer_y * y - g.k_steer_psi * nav.yaw_rad - g.k_steer_r * r, -1.0, 1.0)
-        brake = _clip((since - 0.5) / 1.0, 0.0, 1.0)
+        self._i_roll = clip(self._i_roll - g.k_i_roll_ground * nav.roll_rad * dt, -1.0, 1.0)
+        aileron = clip(self._i_roll - g.k_roll_ground * nav.roll_rad - g.k_p_ground * p, -1.0, 1.0)
+        steer = clip(-g.k_steer_y * y - g.k_steer_psi * nav.yaw_rad - g.k_steer_r * r, -1.0, 1.0)
+        brake = clip((since - 0.5) / 1.0, 0.0, 1.0)
         return Controls(elevator=elevator, aileron=aileron, rudder=steer, throttle=-brake)
 
