@@ -192,9 +192,17 @@ def _cmd_run(args) -> int:
 
     from tqdm import tqdm
 
-    from landsim.io.report import FrameSaver, estimation_report, format_estimation, format_summary, plot_approach, summarise, write_json
-    from landsim.world.dynamics import TrimError
+    from landsim.io.report import (
+        FrameSaver,
+        estimation_report,
+        format_estimation,
+        format_summary,
+        plot_approach,
+        summarise,
+        write_json,
+    )
     from landsim.sim import Simulation
+    from landsim.world.dynamics import TrimError
 
     try:
         sim = Simulation(scenario, seed=seed, camera=args.camera, navigation="estimate" if args.estimate else "truth")

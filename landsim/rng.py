@@ -8,7 +8,6 @@ global ``numpy.random``.
 
 from __future__ import annotations
 
-
 import numpy as np
 
 __all__ = [

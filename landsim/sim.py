@@ -36,12 +36,17 @@ import math
 import numpy as np
 
 from landsim.clock import PHYSICS_DT_S, PHYSICS_HZ
-from landsim.world.dynamics import Controls, Dynamics, InitialCondition, Touchdown, TruthState
-from landsim.world.wind import TurbulenceConfig
-from landsim.scenario import Scenario, check_occluded_markers
 from landsim.rng import make_rng
+from landsim.scenario import Scenario, check_occluded_markers
 from landsim.state import Controller, FixDelivery, NavState, Outcome, StepResult
-from landsim.world.wind import GustModel
+from landsim.world.dynamics import (
+    Controls,
+    Dynamics,
+    InitialCondition,
+    Touchdown,
+    TruthState,
+)
+from landsim.world.wind import GustModel, TurbulenceConfig
 
 __all__ = [
     "Simulation",

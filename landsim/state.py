@@ -17,8 +17,8 @@ from typing import Protocol
 
 import numpy as np
 
-from landsim.world.dynamics import Controls, TruthState
 from landsim.scenario import Scenario
+from landsim.world.dynamics import Controls, TruthState
 
 __all__ = [
     "NavState",

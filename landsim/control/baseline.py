@@ -28,10 +28,16 @@ import math
 
 import numpy as np
 
-from landsim.control.laws import AutopilotGains, GlidePathReference, InnerLoops, clip, wheel_height_m
-from landsim.world.dynamics import Controls
+from landsim.control.laws import (
+    AutopilotGains,
+    GlidePathReference,
+    InnerLoops,
+    clip,
+    wheel_height_m,
+)
 from landsim.scenario import Scenario
 from landsim.state import NavState
+from landsim.world.dynamics import Controls
 
 __all__ = ["AutopilotGains", "BaselineAutopilot", "MAIN_GEAR_A_M"]
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from pathlib import Path
 from dataclasses import dataclass, fields
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
@@ -23,8 +23,8 @@ from gymnasium import spaces
 from landsim.envs.interface import ACTION_MODES, ApproachInterface, observation_bounds
 from landsim.judge import PROJECT_BOUNDS, touchdown_record
 from landsim.scenario import Scenario, load_scenario
-from landsim.state import NavState, Outcome, StepResult
 from landsim.sim import Simulation
+from landsim.state import NavState, Outcome, StepResult
 
 __all__ = ["ApproachEnv", "Randomization", "RewardConfig"]
 
@@ -624,8 +624,8 @@ class ApproachEnv(gym.Env):
             return None
         frame = self._last_frame
         if frame is not None and frame.image is not None:
-            from landsim.sensing.camera import project_points
             from landsim.envs.view import camera_overlay
+            from landsim.sensing.camera import project_points
 
             target = self._sim.camera.target
             centres = project_points(target.marker_centres_W_m, pose=frame.pose, intrinsics=frame.intrinsics)

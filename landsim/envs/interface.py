@@ -35,10 +35,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from landsim.control.baseline import MAIN_GEAR_A_M
-from landsim.control.laws import AutopilotGains, GlidePathReference, InnerLoops, wheel_height_m
-from landsim.world.dynamics import Controls
+from landsim.control.laws import (
+    AutopilotGains,
+    GlidePathReference,
+    InnerLoops,
+    wheel_height_m,
+)
 from landsim.scenario import Scenario
 from landsim.state import NavState
+from landsim.world.dynamics import Controls
 
 __all__ = [
     "ObservationField",

@@ -22,10 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from landsim.world.dynamics import Controls
-from landsim.envs.interface import OBSERVATION_FIELDS, OBSERVATION_VERSION, ApproachInterface
+from landsim.envs.interface import (
+    OBSERVATION_FIELDS,
+    OBSERVATION_VERSION,
+    ApproachInterface,
+)
 from landsim.scenario import Scenario
 from landsim.state import NavState
+from landsim.world.dynamics import Controls
 
 __all__ = ["ALGORITHMS", "save_policy", "read_env_settings", "PolicyController", "load_policy_controller"]
 

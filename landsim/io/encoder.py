@@ -9,6 +9,7 @@ import threading
 
 import numpy as np
 import rerun as rr
+
 from landsim.io.scene import TIMELINE
 
 __all__ = ["ImageEncoder"]

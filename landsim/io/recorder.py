@@ -91,18 +91,33 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 import rerun as rr
 
+from landsim.frames import R_to_euler, euler_to_R, wrap_deg
+from landsim.io.encoder import ImageEncoder
+from landsim.io.scene import (
+    AXES,
+    BODY_TRIANGLES,
+    BODY_VERTICES_A_M,
+    C_AIRCRAFT,
+    C_DETECTION,
+    C_ESTIMATE,
+    C_PROJECTED,
+    C_REPROJECTED,
+    C_SIGMA,
+    C_TRUTH,
+    C_VISION,
+    CHASE_FOV_Y_DEG,
+    CHASE_OFFSET_W_M,
+    R_W_CHASE,
+    TIMELINE,
+    default_blueprint,
+)
+from landsim.scenario import Scenario
 from landsim.sensing.camera import project_points
 from landsim.sensing.camera_rig import CameraFrame
-from landsim.world.dynamics import Controls
-from landsim.frames import R_to_euler, euler_to_R
-from landsim.scenario import Scenario
 from landsim.state import Outcome, StepResult
 from landsim.target import Target, load_target
-from landsim.io.encoder import ImageEncoder
-from landsim.io.scene import BODY_TRIANGLES, BODY_VERTICES_A_M, CHASE_FOV_Y_DEG, CHASE_OFFSET_W_M, C_AIRCRAFT, C_DETECTION, C_ESTIMATE, C_PROJECTED, C_REPROJECTED, C_SIGMA, C_TRUTH, C_VISION, R_W_CHASE, default_blueprint
-from landsim.io.scene import AXES, TIMELINE
 from landsim.validate import is_int
-from landsim.frames import wrap_deg
+from landsim.world.dynamics import Controls
 
 __all__ = ["FLUSH_S", "LEVELS", "TRACK_LOG_S", "TRACK_SAMPLE_S", "Recorder"]
 

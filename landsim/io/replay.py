@@ -14,6 +14,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
 from landsim.validate import is_int
 
 __all__ = ["rerun_cli_path", "verify", "WebViewer", "replay"]

@@ -293,8 +293,8 @@ def estimation_report(sim: Simulation) -> dict[str, Any] | None:
     nv, ev = sim.navigator, sim.evaluator
     if nv is None or ev is None:
         return None
-    from landsim.nav.evaluation import chi2_interval, nees
     from landsim.frames import wrap_pi
+    from landsim.nav.evaluation import chi2_interval, nees
 
     fixes = ev.fixes
     first = next((i for i, f in enumerate(fixes) if f.accepted), None)

@@ -194,8 +194,8 @@ def bench_pose(target, case: BenchCase, *, frame_share: float = FRAME_SHARE):
     the fixed camera-to-body rotation (3, 3) and the camera-to-board-centre
     distance [m].
     """
-    from landsim.sensing import camera as cam
     from landsim.frames import euler_to_R
+    from landsim.sensing import camera as cam
 
     if not 0.0 < frame_share <= 1.0:
         raise ValueError(f"frame_share must be in (0, 1], got {frame_share!r}")
@@ -218,8 +218,7 @@ def bench_pose(target, case: BenchCase, *, frame_share: float = FRAME_SHARE):
 
 def _measure(renderer, target, case: BenchCase) -> dict:
     from landsim.sensing.camera import project_points
-    from landsim.vision import attitude_from_camera
-    from landsim.vision import detect_markers, solve_detections
+    from landsim.vision import attitude_from_camera, detect_markers, solve_detections
 
     pose, intr, R_CA, d = bench_pose(target, case)
     image = renderer.render_pose(pose=pose, intrinsics=intr)

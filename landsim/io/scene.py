@@ -6,7 +6,6 @@ the aircraft outline, the chase viewpoint) and the viewer's default layout
 
 from __future__ import annotations
 
-
 import numpy as np
 import rerun.blueprint as rrb
 

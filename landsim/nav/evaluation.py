@@ -15,13 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from landsim.stats import chi2_quantile
 
-from landsim.frames import R_to_euler, R_to_quat, euler_to_R
-from landsim.frames import quat_log
+from landsim.frames import R_to_euler, R_to_quat, euler_to_R, quat_log
 from landsim.nav.filter import NavEstimate, NavFilter
-from landsim.vision.fix import VisionFix
+from landsim.stats import chi2_quantile
 from landsim.validate import finite_array
+from landsim.vision.fix import VisionFix
 
 __all__ = [
     "attitude_error_A",

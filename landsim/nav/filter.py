@@ -94,9 +94,18 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from landsim.stats import chi2_quantile
-from landsim.frames import R_to_euler, R_to_quat, cross3, quat_exp, quat_log, quat_multiply, quat_to_R, skew
+from landsim.frames import (
+    R_to_euler,
+    R_to_quat,
+    cross3,
+    quat_exp,
+    quat_log,
+    quat_multiply,
+    quat_to_R,
+    skew,
+)
 from landsim.sensing.imu import ICM_20602, ImuSample, ImuSpec
+from landsim.stats import chi2_quantile
 from landsim.validate import finite_array
 
 __all__ = [

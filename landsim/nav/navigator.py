@@ -52,12 +52,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from landsim.clock import PHYSICS_HZ, step_index
-from landsim.nav.filter import FilterConfig, NavEstimate, NavFilter, UpdateResult, initial_covariance
 from landsim.frames import euler_to_R, rot_x, rotvec_to_R
-from landsim.sensing.imu import ICM_20602, Imu
+from landsim.nav.filter import (
+    FilterConfig,
+    NavEstimate,
+    NavFilter,
+    UpdateResult,
+    initial_covariance,
+)
 from landsim.sensing.baro import MS5611, Baro
-from landsim.sensing.gnss import UBLOX_NEO_M8N, Gnss
 from landsim.sensing.delivery import DeliveryQueue
+from landsim.sensing.gnss import UBLOX_NEO_M8N, Gnss
+from landsim.sensing.imu import ICM_20602, Imu
 from landsim.state import MarkerDetection, NavEvent, NavState
 from landsim.vision.fix import VisionFix, vision_fix_from_pose
 

@@ -28,7 +28,6 @@ import numpy as np
 from landsim.frames import is_rotation, rot_y, rot_z
 from landsim.validate import finite_array, non_negative, positive
 
-
 __all__ = [
     "SensorConfig",
     "SENSOR_PRESETS",

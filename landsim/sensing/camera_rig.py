@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from landsim.sensing import camera as cam
-from landsim.world.dynamics import TruthState
 from landsim.frames import euler_to_R
+from landsim.sensing import camera as cam
 from landsim.target import Target
+from landsim.world.dynamics import TruthState
 
 __all__ = ["CameraRigConfig", "CameraFrame", "Pointing", "CameraRig"]
 
@@ -124,7 +124,9 @@ class CameraRig:
         self._rng = rng
         self._renderer = None
         if render:
-            from landsim.sensing.render import Renderer  # imports pyrender / EGL only when rendering
+            from landsim.sensing.render import (
+                Renderer,  # imports pyrender / EGL only when rendering
+            )
 
             self._renderer = Renderer(
                 target=target, width_px=self.sensor.width_px, height_px=self.sensor.height_px, runway=runway

@@ -9,7 +9,6 @@ import heapq
 import math
 from typing import Generic, TypeVar
 
-
 from landsim.validate import non_negative
 
 __all__ = [

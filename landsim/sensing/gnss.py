@@ -14,7 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from landsim.clock import PHYSICS_HZ, step_index
-from landsim.validate import divisor_rate_hz, generator, non_negative, positive, readonly, finite_array
+from landsim.validate import (
+    divisor_rate_hz,
+    finite_array,
+    generator,
+    non_negative,
+    positive,
+    readonly,
+)
 
 __all__ = [
     "CEP_TO_SIGMA",

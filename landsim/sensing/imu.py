@@ -38,7 +38,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from landsim.clock import PHYSICS_HZ, step_index
-from landsim.validate import divisor_rate_hz, generator, non_negative, positive, readonly, triple, finite_array
+from landsim.validate import (
+    divisor_rate_hz,
+    finite_array,
+    generator,
+    non_negative,
+    positive,
+    readonly,
+    triple,
+)
 
 __all__ = [
     "G0_MPS2",

@@ -34,9 +34,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from landsim.target import markers
 from landsim.fileio import atomic_path
 from landsim.paths import targets_dir
+from landsim.target import markers
 
 __all__ = [
     "MarkerPlacement",

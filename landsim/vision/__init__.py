@@ -39,8 +39,6 @@ from landsim.vision.detection import (  # noqa: E402
     PoseFailure,
     PoseMeasurement,
 )
-from landsim.vision.geometry import disc_ellipse_centres_px  # noqa: E402
-from landsim.vision.pose import measure_pose, solve_detections  # noqa: E402
 from landsim.vision.fast import (  # noqa: E402
     CALIBRATED_NOISE,
     FastVision,
@@ -49,6 +47,8 @@ from landsim.vision.fast import (  # noqa: E402
     calibrate_pixel_noise,
     marker_view,
 )
+from landsim.vision.geometry import disc_ellipse_centres_px  # noqa: E402
+from landsim.vision.pose import measure_pose, solve_detections  # noqa: E402
 
 __all__ += [
     "Detection",

@@ -311,8 +311,8 @@ class NoiseCalibration:
 def _bench_frames(target: Target, rng: np.random.Generator, n: int):
     """Random bench poses: camera along body x (R_CA at zero gimbal angles),
     aimed at the board centre (see landsim.io.reproduce)."""
-    from landsim.sensing import camera as cam
     from landsim.frames import euler_to_R
+    from landsim.sensing import camera as cam
 
     sensor = cam.SensorConfig()
     R_CA = cam.R_CA_from_angles(0.0, 0.0)

@@ -47,8 +47,7 @@ from landsim.vision.detection import (
     PoseMeasurement,
 )
 from landsim.vision.geometry import disc_ellipse_centres_px, project_plane
-from landsim.vision.solver import solve_rac, solve_refined
-from landsim.vision.solver import GATE_PROBABILITY
+from landsim.vision.solver import GATE_PROBABILITY, solve_rac, solve_refined
 
 __all__ = ["solve_detections", "measure_pose"]
 

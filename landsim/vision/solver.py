@@ -28,12 +28,11 @@ Solvers
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from landsim import validate
-from landsim.stats import chi2_quantile
 from landsim.frames import cross3, is_rotation, rotvec_to_R
+from landsim.stats import chi2_quantile
 from landsim.vision.geometry import project_plane
 
 __all__ = [

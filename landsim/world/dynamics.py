@@ -30,7 +30,15 @@ import numpy as np
 
 from landsim.clock import PHYSICS_DT_S
 from landsim.paths import aircraft_dir
-from landsim.world.geodesy import ORIGIN_LAT_RAD, ORIGIN_LON_RAD, R_MERIDIAN_M, R_NORMAL_M, R_NORMAL_EAST_M, earth_rate_W_radps, normal_gravity_mps2
+from landsim.world.geodesy import (
+    ORIGIN_LAT_RAD,
+    ORIGIN_LON_RAD,
+    R_MERIDIAN_M,
+    R_NORMAL_EAST_M,
+    R_NORMAL_M,
+    earth_rate_W_radps,
+    normal_gravity_mps2,
+)
 from landsim.world.wind import TurbulenceConfig
 
 __all__ = [

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
 __all__ = [
     "GustModel",
     "TurbulenceConfig",
