@@ -108,14 +108,12 @@ class NavigationConfig:
 
 
 def check_sensor_rates(sensors, config: NavigationConfig) -> None:
-    """ValueError unless every polled sensor's rate can be honoured: GNSS, the
-    barometer and the camera are polled once per control step, so none may be
-    faster than ``[sensors] control_hz`` (the IMU is fed every physics step)."""
+    """ValueError unless the barometer's rate can be honoured: like GNSS and the
+    camera it is polled once per control step, so it may not be faster than
+    ``[sensors] control_hz``. (The scenario's own rates, GNSS and camera, are
+    checked when the scenario is loaded; the barometer's rate is the
+    navigation's, ``config.baro``.)"""
     control = sensors.control_hz
-    for key, what, rate in (("gnss_hz", "GNSS", sensors.gnss_hz), ("camera_hz", "camera", sensors.camera_hz)):
-        if rate > control:
-            raise ValueError(f"[sensors] {key} = {rate} is above control_hz = {control}: the {what} is polled at "
-                             f"control steps; use {key} <= {control} or control_hz >= {rate}")
     baro = config.baro
     if baro.rate_hz > control:
         raise ValueError(f"[sensors] control_hz = {control} is below the barometer's rate ({baro.rate_hz} Hz, "
