@@ -50,17 +50,18 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
-def _children(pid: int) -> list[int]:
-    kids = []
+def _processes_naming(text: str) -> list[int]:
+    """PIDs of the live processes whose command line contains ``text``."""
+    pids = []
     for p in Path("/proc").iterdir():
         if p.name.isdigit():
             try:
-                stat = (p / "stat").read_text()
+                cmdline = (p / "cmdline").read_bytes().decode(errors="replace")
             except OSError:
                 continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                kids.append(int(p.name))
-    return kids
+            if text in cmdline and _alive(int(p.name)):
+                pids.append(int(p.name))
+    return pids
 
 
 # ---------------------------------------------------------------- SIGTERM
@@ -145,26 +146,29 @@ def _small_recording(path: Path) -> Path:
 
 @LINUX
 def test_sigterm_to_replay_web_takes_the_viewer_server_down(tmp_path):
+    """The SIGTERM is sent the moment the address is printed (as a supervisor
+    that read it would): no window in which the server is left behind."""
+    from landsim.io.replay import _listening
+
     rrd = _small_recording(tmp_path / "small.rrd")
     proc = subprocess.Popen([sys.executable, "-m", "landsim", "replay", str(rrd), "--web"],
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    servers: list[int] = []
     try:
         line = proc.stdout.readline()  # printed once the viewer is up
-        assert "http://127.0.0.1:" in line, (line, proc.poll())
-        servers = _children(proc.pid)
-        assert servers and all(_alive(pid) for pid in servers)
         proc.send_signal(signal.SIGTERM)
+        match = re.search(r"http://127\.0\.0\.1:(\d+)/\?url=rerun%2Bhttp://127\.0\.0\.1:(\d+)/", line)
+        assert match, (line, proc.poll())
+        ports = [int(g) for g in match.groups()]
         proc.wait(timeout=60)
         deadline = time.monotonic() + 5.0
-        while any(_alive(pid) for pid in servers) and time.monotonic() < deadline:
+        while (_processes_naming(str(rrd)) or any(map(_listening, ports))) and time.monotonic() < deadline:
             time.sleep(0.1)
-        assert not any(_alive(pid) for pid in servers), "the web viewer's server outlived the CLI"
+        assert not _processes_naming(str(rrd)), "the web viewer's server outlived the CLI"
+        assert not any(map(_listening, ports)), f"ports {ports} still served after the CLI ended"
         assert proc.returncode == 143, proc.stderr.read()
     finally:
-        for pid in servers:  # only what this test started
-            if _alive(pid):
-                os.kill(pid, signal.SIGKILL)
+        for pid in _processes_naming(str(rrd)):  # only what this test started (its recording is in tmp_path)
+            os.kill(pid, signal.SIGKILL)
         if proc.poll() is None:
             proc.kill()
             proc.wait()

@@ -123,18 +123,23 @@ class WebViewer:
         ]
         # its log goes to a file (a pipe nobody reads could fill up and stall it)
         self._log = tempfile.TemporaryFile(mode="w+", prefix="landsim-rerun-web-")
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
-                                      start_new_session=True, env=_cli_env())
+        self._proc: subprocess.Popen | None = None
         self.grpc_url = f"rerun+http://127.0.0.1:{self.grpc_port}/proxy"
         #: the page to open: the web viewer, connected to the recording's server
         self.url = f"http://127.0.0.1:{self.port}/?url={self.grpc_url.replace('+', '%2B')}"
+        # The server runs in its own session (a Ctrl-C in the terminal is ours
+        # to handle), so nothing stops it when this process ends: close() does,
+        # on every way out of the interpreter as well (an exception reaching the
+        # top, sys.exit), whatever the caller's own try/finally covers.
+        atexit.register(self.close)
         deadline = time.monotonic() + timeout_s
         try:
+            self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
+                                          start_new_session=True, env=_cli_env())
             while not (_listening(self.port) and _listening(self.grpc_port)):
                 if self._proc.poll() is not None:
                     self._log.seek(0)
                     out = self._log.read().strip()
-                    self._log.close()
                     raise RuntimeError(f"the Rerun web viewer exited (status {self._proc.returncode}):\n{out}")
                 if time.monotonic() > deadline:
                     raise RuntimeError(f"the Rerun web viewer did not start within {timeout_s:g} s")
@@ -148,8 +153,9 @@ class WebViewer:
         return self._proc.wait()
 
     def close(self) -> None:
-        """Stop the viewer process (and only it)."""
-        if self._proc.poll() is None:
+        """Stop the viewer process (and only it); calling it again does nothing."""
+        atexit.unregister(self.close)
+        if self._proc is not None and self._proc.poll() is None:
             self._proc.send_signal(signal.SIGINT)
             try:
                 self._proc.wait(timeout=5)
@@ -204,13 +210,16 @@ def replay(path: str | os.PathLike, *, web: bool = False, port: int | None = Non
         if status != 0:
             raise RuntimeError(f"the Rerun viewer exited with status {status}")
         return str(path)
-    viewer = WebViewer(path, port=port)
-    print(f"Rerun web viewer for {path}: {viewer.url}", flush=True)
+    viewer = WebViewer(path, port=port)  # closed at exit at the latest (it registers itself with atexit)
     if not block:
-        atexit.register(viewer.close)
+        print(f"Rerun web viewer for {path}: {viewer.url}", flush=True)
         return viewer.url
-    print("serving on 127.0.0.1 only; press Ctrl-C to stop", flush=True)
+    # Everything after the start, the prints included, is inside the try: a
+    # SIGTERM that arrives as soon as the address is printed (a supervisor that
+    # read it) still stops the server before this returns.
     try:
+        print(f"Rerun web viewer for {path}: {viewer.url}", flush=True)
+        print("serving on 127.0.0.1 only; press Ctrl-C to stop", flush=True)
         viewer.wait()
     except KeyboardInterrupt:
         pass
