@@ -10,4 +10,6 @@ Rerun. The Gymnasium IDs are registered by ``import landsim.envs`` (or
 ``gymnasium.register_envs(landsim.envs)``).
 """
 
-__version__ = "0.1.0"
+from landsim.version import __version__
+
+__all__ = ["__version__"]

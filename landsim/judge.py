@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 from landsim.world.dynamics import Touchdown
 
-__all__ = ["SuccessBounds", "PROJECT_BOUNDS", "touchdown_record"]
+__all__ = ["SuccessBounds", "PROJECT_BOUNDS", "NO_TOUCHDOWN_MARGIN", "touchdown_record"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,32 @@ class SuccessBounds:
             and abs(touchdown["across_m"]) <= self.across_m
             and touchdown["sink_rate_mps"] <= self.sink_rate_mps
         )
+
+    def margin(self, outcome: str, touchdown: Mapping[str, Any] | None) -> float:
+        """How far inside the bounds a flight ended: the smallest normalised
+        distance to any bound,
+
+            min(1 - |along|/along_m, 1 - |across|/across_m, 1 - sink/sink_rate_mps),
+
+        1 at the aim point with no sink, 0 on a bound, negative outside
+        (-1: twice the bound). A touchdown whose outcome is not ``landed``
+        (a crash) is at most 0; a flight that never touched down (timeout,
+        out of the approach box, interrupted) is :data:`NO_TOUCHDOWN_MARGIN`.
+        ``contains`` is true exactly when the outcome is ``landed`` and the
+        margin is >= 0. The failure search minimises it.
+        """
+        if touchdown is None:
+            return NO_TOUCHDOWN_MARGIN
+        m = min(1.0 - abs(touchdown["along_m"]) / self.along_m,
+                1.0 - abs(touchdown["across_m"]) / self.across_m,
+                1.0 - touchdown["sink_rate_mps"] / self.sink_rate_mps)
+        if outcome != "landed":
+            m = min(m, 0.0) - 1e-9  # out of bounds even when the touchdown figures are inside
+        return float(m)
+
+
+#: :meth:`SuccessBounds.margin` of a flight that never touched down.
+NO_TOUCHDOWN_MARGIN = -1.0
 
 
 #: The project's acceptance bounds: |along| <= 10 m, |across| <= 2 m, sink <= 1 m/s.

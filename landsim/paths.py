@@ -1,7 +1,7 @@
 """Where landsim's data folders are, in a source checkout and when installed.
 
-``pip install .`` copies the top-level ``aircraft/``, ``targets/`` and
-``policies/`` folders into the installed package as ``landsim/aircraft`` etc.
+``pip install .`` copies the top-level ``aircraft/``, ``targets/``,
+``policies/`` and ``campaigns/`` folders into the installed package as ``landsim/aircraft`` etc.
 (see ``[tool.setuptools]`` in pyproject.toml). In a source checkout they sit
 beside the package. Code asks this module and never builds such paths itself.
 """
@@ -41,3 +41,8 @@ def policies_dir() -> Path:
 def scenarios_dir() -> Path:
     """Folder holding the built-in scenarios (TOML), part of the package."""
     return _PACKAGE / "scenarios"
+
+
+def campaigns_dir() -> Path:
+    """Folder holding the example campaign specs (TOML)."""
+    return _data_dir("campaigns")

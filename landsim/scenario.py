@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 import math
 import sys
 from dataclasses import dataclass, field, fields
@@ -46,6 +47,9 @@ __all__ = [
     "load_scenario",
     "builtin_scenarios",
     "schema_text",
+    "scenario_data",
+    "scenario_toml",
+    "SECTIONS",
     "start_height_m",
     "occluded_marker_ids",
     "check_occluded_markers",
@@ -364,6 +368,45 @@ def scenario_from_dict(data: dict[str, Any], *, name: str, source: str = "") -> 
             "ground); set it, e.g. `turbulence_w20_mps = 5.0`, or use turbulence = \"none\""
         )
     return Scenario(name=nm, description=desc, seed=seed, source=source, **sections)
+
+
+#: The sections of a scenario file and their dataclasses, in file order.
+SECTIONS = _SECTIONS
+
+
+def scenario_data(scenario: Scenario) -> dict[str, Any]:
+    """The scenario as the document a TOML file holds (no ``source``):
+    ``scenario_from_dict(scenario_data(s), name=s.name)`` gives ``s`` back."""
+    data: dict[str, Any] = {"name": scenario.name, "description": scenario.description, "seed": scenario.seed}
+    for section in _SECTIONS:
+        data[section] = dataclasses.asdict(getattr(scenario, section))
+    return data
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)  # the shortest text that reads back as the same double
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)  # JSON's string escapes are TOML basic-string escapes
+    raise TypeError(f"cannot write {v!r} to a scenario file")
+
+
+def scenario_toml(scenario: Scenario, *, comment: str = "") -> str:
+    """The scenario as a complete TOML file (every key written, floats exact),
+    with ``comment`` as leading ``#`` lines: :func:`load_scenario` on it gives
+    the same scenario (but its ``source``)."""
+    lines = [f"# {line}".rstrip() for line in comment.splitlines()]
+    data = scenario_data(scenario)
+    for key in ("name", "description", "seed"):
+        lines.append(f"{key} = {_toml_value(data[key])}")
+    for section in _SECTIONS:
+        lines += ["", f"[{section}]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in data[section].items()]
+    return "\n".join(lines) + "\n"
 
 
 def builtin_scenarios() -> dict[str, Path]:

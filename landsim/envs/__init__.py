@@ -57,7 +57,11 @@ register_envs()
 
 
 def __getattr__(name: str):
-    if name in ("ApproachEnv", "Randomization", "RewardConfig"):
+    if name == "Randomization":  # lives below the env (campaigns share it)
+        from landsim.randomization import Randomization
+
+        return Randomization
+    if name in ("ApproachEnv", "RewardConfig"):
         from landsim.envs import approach
 
         return getattr(approach, name)
