@@ -11,6 +11,9 @@ Verbs:
         open a recording in the Rerun viewer
     reproduce [--out DIR] [--quick]
         rerun the paper's bench experiments (Tables 2-5, Figures 6-10) on rendered images
+    campaign SPEC [--out DIR] [--workers N] [--backend local|ray] [--address ADDR] [--resume] [--search N]
+    campaign --report DIR | --compare A B [--out DIR]
+        fly a Monte Carlo campaign (many seeded episodes over an envelope) and report it
 
 Exit status: 0 on success (whatever the landing outcome), 2 on bad input
 (scenario, arguments, an output path that cannot be written, a controller
@@ -18,7 +21,8 @@ that cannot be loaded), 1 on an unexpected error, 130 when interrupted with
 Ctrl-C (SIGINT) and 143 when stopped with SIGTERM (what ``timeout``, CI and
 container runtimes send). SIGTERM is handled like Ctrl-C: ``run`` still
 writes summary.json (``"outcome": "interrupted"``) and finishes its
-recording; ``replay --web`` stops its viewer process.
+recording; ``replay --web`` stops its viewer process; ``campaign`` keeps
+the episodes flown so far for ``--resume``.
 """
 
 from __future__ import annotations
@@ -26,13 +30,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime as _dt
-import errno
-import os
 import signal
 import sys
-import tempfile
 import threading
 from pathlib import Path
+
+from landsim.fileio import file_problem as _file_problem
+from landsim.fileio import folder_problem as _folder_problem
 
 __all__ = ["main"]
 
@@ -88,71 +92,6 @@ def _default_out(scenario: str, seed: int) -> Path:
         k += 1
         out = base.with_name(f"{base.name}-{k}")
     return out
-
-
-def _nearest_existing(path: Path) -> Path:
-    """``path`` or its closest ancestor that exists."""
-    while not path.exists() and path.parent != path:
-        path = path.parent
-    return path
-
-
-def _cannot_make_in(folder: Path, what: str) -> str | None:
-    """Why ``what`` ("file" or "folder") cannot be made in the existing folder
-    ``folder``, or None. Tries it: makes a hidden temporary one and removes it."""
-    try:
-        if what == "folder":
-            os.rmdir(tempfile.mkdtemp(prefix=".landsim-check-", dir=folder))
-        else:
-            fd, tmp = tempfile.mkstemp(prefix=".landsim-check-", dir=folder)
-            os.close(fd)
-            os.unlink(tmp)
-    except OSError as exc:
-        if exc.errno == errno.ENOENT:  # the folder exists: a file system such as /proc that takes no new entries
-            return "this file system does not take new files or folders"
-        return exc.strerror or str(exc)
-    return None
-
-
-def _folder_problem(path: Path) -> str | None:
-    """What is wrong with ``path`` as an output folder (to be created with its
-    parents if missing), or None. Creates nothing."""
-    try:
-        if path.exists():
-            if not path.is_dir():
-                return "exists and is not a folder; give a folder path"
-            why = _cannot_make_in(path, "file")
-            return None if why is None else f"cannot write into this folder ({why})"
-        base = _nearest_existing(path.parent)
-        if not base.is_dir():
-            return f"'{base}' is a file, not a folder"
-        why = _cannot_make_in(base, "folder")
-        return None if why is None else f"cannot create a folder in '{base}' ({why})"
-    except OSError as exc:
-        return exc.strerror or str(exc)
-
-
-def _file_problem(path: Path, *, new_folder: Path | None = None) -> str | None:
-    """What is wrong with ``path`` as an output file, or None. Its folder must
-    exist, unless it is ``new_folder`` (an output folder checked and created
-    by the caller). Creates nothing."""
-    try:
-        if path.is_dir():
-            return "is a folder; give a file name"
-        parent = path.parent
-        if new_folder is not None and os.path.abspath(parent) == os.path.abspath(new_folder) and not parent.exists():
-            return None
-        if not parent.exists():
-            base = _nearest_existing(parent)
-            if not base.is_dir():
-                return f"'{base}' is a file, not a folder"
-            return f"folder '{parent}' does not exist; create it first"
-        if not parent.is_dir():
-            return f"'{parent}' is a file, not a folder"
-        why = _cannot_make_in(parent, "file")
-        return None if why is None else f"cannot write into folder '{parent}' ({why})"
-    except OSError as exc:
-        return exc.strerror or str(exc)
 
 
 def _cmd_run(args) -> int:
@@ -389,6 +328,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="rerun the paper's static experiments on rendered images and compare")
     reproduce.add_arguments(p)
     p.set_defaults(func=_cmd_reproduce)
+
+    from landsim.campaign import cli as campaign_cli
+
+    p = sub.add_parser("campaign", help="fly a Monte Carlo campaign from a spec (local pool or Ray) and report it",
+                       description="Fly a Monte Carlo campaign: the episodes of a spec (base scenarios, an envelope "
+                                   "sampled by grid, uniform or Latin hypercube, seeds) on a local process pool or Ray; "
+                                   "Parquet rows, a report with confidence intervals and reproducible worst cases.")
+    campaign_cli.add_arguments(p)
+    p.set_defaults(func=campaign_cli.main)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.add_argument("--schema", action="store_true", help="print the scenario file schema instead")
