@@ -154,7 +154,7 @@ class ResultStore:
             if not path.exists():
                 break
         with atomic_path(path) as tmp:
-            pq.write_table(table, tmp)
+            pq.write_table(table, tmp, compression="zstd")
         self._pending = []
 
     def finish(self) -> pa.Table:
@@ -162,7 +162,7 @@ class ResultStore:
         self.flush()
         table = read_results(self.out)
         with atomic_path(self.out / "episodes.parquet") as tmp:
-            pq.write_table(table, tmp)
+            pq.write_table(table, tmp, compression="zstd")
         for p in (self.out / "parts").glob("part-*.parquet"):
             p.unlink()
         return table
