@@ -407,6 +407,11 @@ def test_cli_refuses_to_overwrite_and_resumes_a_finished_campaign(reference, tmp
     assert proc.returncode == 2, proc.stderr  # a rate above 1 is bad input
     proc = _landsim("campaign", str(path), "--out", str(out), "--resume")
     assert proc.returncode == 0 and "0 episodes flown" in proc.stdout, proc.stderr
+    # the report is written again from the folder alone
+    (out / "report.md").unlink()
+    proc = _landsim("campaign", "--report", str(out))
+    assert proc.returncode == 0 and "success: " in proc.stdout, proc.stderr
+    assert "## Worst cases" in (out / "report.md").read_text()
     # rows made by other code are not mixed with this code's
     import shutil
 
@@ -431,3 +436,26 @@ def test_search_runs_both_methods_on_the_same_budget(tmp_path):
     assert trials.num_rows == uniform.num_rows == 8
     assert result["methods"]["search"]["worst_margin"] == pytest.approx(min(trials.column("margin").to_pylist()))
     assert result["methods"]["uniform"]["worst_margin"] == pytest.approx(min(uniform.column("margin").to_pylist()))
+
+
+def test_listed_seeds_fly_the_episodes_landsim_run_flies(tmp_path):
+    """``seeds = [...]`` without an envelope: the built-in scenario at those run
+    seeds, the same flights as ``landsim run SCENARIO --seed K``."""
+    spec = spec_from_dict({"seeds": [0, 3], "scenarios": {"names": ["crosswind"]}}, name="seeds")
+    assert [(e.scenario, e.seed) for e in spec.episodes()] == [("crosswind", 0), ("crosswind", 3)]
+    table = run_campaign(spec, tmp_path / "c", workers=2, progress=False, report=False).table
+    proc = _landsim("run", "crosswind", "--seed", "3", "--camera", "off", "--out", str(tmp_path / "run"))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    td = json.loads((tmp_path / "run" / "summary.json").read_text())["touchdown"]
+    row = table.to_pylist()[1]
+    assert row["seed"] == 3 and td["along_m"] == pytest.approx(row["td_along_m"], abs=1e-3)
+    assert td["sink_rate_mps"] == pytest.approx(row["td_sink_rate_mps"], abs=1e-3)
+    with pytest.raises(CampaignSpecError, match="repeats a seed"):
+        spec_from_dict({"seeds": [1, 1]}, name="bad")
+
+
+def test_readme_holds_the_campaign_schema():
+    from landsim.campaign.spec import schema_text
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert schema_text() in readme, "README's campaign table is stale: paste `python -m landsim campaign --schema`"

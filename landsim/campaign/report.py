@@ -325,6 +325,10 @@ def _ellipse(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
 
 
 def _plot_dispersion(spec: CampaignSpec, c, groups, path: Path) -> bool:
+    """Touchdowns on the runway: the whole spread (left) and the runway itself
+    (right, with the bounds and the 95 % ellipse of the landings). Points are
+    coloured by group when there are a few groups, else by how the flight
+    ended (a legend of many groups hides the picture)."""
     x, y = c["td_along_m"], c["td_across_m"]
     ok = c["flown"] & np.isfinite(x) & np.isfinite(y)
     if not ok.any():
@@ -334,38 +338,49 @@ def _plot_dispersion(spec: CampaignSpec, c, groups, path: Path) -> bool:
 
     b = spec.bounds
     rw = spec.base_data[spec.scenarios[0]]["runway"]
-    x0, half = -float(rw["threshold_to_aim_m"]), float(rw["width_m"]) / 2
-    fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
-    ax.add_patch(Rectangle((x0, -half), float(rw["length_m"]), 2 * half, fc="0.93", ec="0.45", lw=1.0,
-                           label=f"runway ({spec.scenarios[0]})", zorder=0))
-    ax.axhline(0.0, color="0.6", ls="--", lw=0.8, zorder=1)
-    ax.add_patch(Rectangle((-b.along_m, -b.across_m), 2 * b.along_m, 2 * b.across_m, fill=False, ec="green",
-                           lw=1.4, label=f"bounds ±{b.along_m:g} m, ±{b.across_m:g} m", zorder=3))
+    x0, length, half = -float(rw["threshold_to_aim_m"]), float(rw["length_m"]), float(rw["width_m"]) / 2
     style = _marker_style(int(ok.sum()))
-    cmap = plt.get_cmap("tab10" if len(groups) <= 10 else "tab20")
-    for g, (label, _, sel) in enumerate(groups):
-        for good, marker in ((True, "o"), (False, "x")):
-            m = ok & sel & (c["success"] == good)
+    varied = any(r.key in ("runway.length_m", "runway.width_m", "runway.threshold_to_aim_m") for r in spec.envelope)
+    runway_label = f"runway of {spec.scenarios[0]}" + (" (the envelope varies it)" if varied else "")
+    if len(groups) <= 4:
+        sets = [(f"{label} ({'within' if good else 'out of'} bounds)", ok & sel & (c["success"] == good),
+                 "o" if good else "x", f"C{g}") for g, (label, _, sel) in enumerate(groups) for good in (True, False)]
+    else:
+        landed = c["outcome"] == "landed"
+        sets = [("landed within bounds", ok & c["success"], "o", "C2"),
+                ("landed out of bounds", ok & landed & ~c["success"], "o", "C1"),
+                ("crashed", ok & (c["outcome"] == "crashed"), "x", "C3"),
+                ("touched down, then out of the runway or box", ok & ~landed & (c["outcome"] != "crashed"), "x", "C4")]
+    landed_td = ok & (c["outcome"] == "landed")
+    ell = _ellipse(x[landed_td], y[landed_td])
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), constrained_layout=True, gridspec_kw={"width_ratios": [1, 1.35]})
+    zoom = (x0 - 15.0, x0 + length + 15.0, -max(2.0 * half, 3.0 * b.across_m), max(2.0 * half, 3.0 * b.across_m))
+    for ax, zoomed in zip(axes, (False, True)):
+        ax.add_patch(Rectangle((x0, -half), length, 2 * half, fc="0.93", ec="0.45", lw=1.0,
+                               label=runway_label, zorder=0))
+        ax.axhline(0.0, color="0.6", ls="--", lw=0.8, zorder=1)
+        ax.add_patch(Rectangle((-b.along_m, -b.across_m), 2 * b.along_m, 2 * b.across_m, fill=False, ec="green",
+                               lw=1.4, label=f"bounds ±{b.along_m:g} m, ±{b.across_m:g} m", zorder=3))
+        for label, m, marker, colour in sets:
             if m.any():
-                ax.scatter(x[m], y[m], marker=marker, color=cmap(g % cmap.N), lw=0 if good else 0.8, zorder=2,
-                           label=f"{label} ({'within bounds' if good else 'failed'})" if len(groups) <= 10 else None,
-                           **style)
-    ell = _ellipse(x[ok], y[ok])
-    xs, ys = [x[ok], [-b.along_m, b.along_m]], [y[ok], [-half, half]]
-    if ell is not None:
-        ax.plot(ell[:, 0], ell[:, 1], color="k", lw=1.2, label="95 % covariance ellipse, all touchdowns", zorder=4)
-        xs.append(ell[:, 0])
-        ys.append(ell[:, 1])
-    for lim, vals in ((ax.set_xlim, xs), (ax.set_ylim, ys)):
-        lo, hi = float(np.min(np.concatenate(vals))), float(np.max(np.concatenate(vals)))
-        pad = 0.08 * (hi - lo) + 0.5
-        lim(lo - pad, hi + pad)
-    ax.set(xlabel="along the runway from the aim point [m]", ylabel="right of the centre line [m]",
-           title=f"{spec.name}: {int(ok.sum())} touchdowns (x: failed; axes not to scale)")
-    ax.grid(alpha=0.3)
-    legend = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), markerscale=3 if style["s"] < 10 else 1)
-    for handle in legend.legend_handles:
-        handle.set_alpha(1.0)
+                ax.scatter(x[m], y[m], marker=marker, color=colour, lw=0 if marker == "o" else 0.8, zorder=2,
+                           label=f"{label}: {int(m.sum())}", **style)
+        if ell is not None:
+            ax.plot(ell[:, 0], ell[:, 1], color="k", lw=1.2, zorder=4,
+                    label=f"95 % covariance ellipse of the {int(landed_td.sum())} landings")
+        ax.grid(alpha=0.3)
+        ax.set(xlabel="along the runway from the aim point [m]", ylabel="right of the centre line [m]")
+        if zoomed:
+            ax.set_xlim(zoom[0], zoom[1])
+            ax.set_ylim(zoom[2], zoom[3])
+            outside = ok & ~((x >= zoom[0]) & (x <= zoom[1]) & (y >= zoom[2]) & (y <= zoom[3]))
+            ax.set_title(f"the runway ({int(outside.sum())} touchdowns outside this view)", fontsize=10)
+            legend = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                               markerscale=3 if style["s"] < 10 else 1)
+            for handle in legend.legend_handles:
+                handle.set_alpha(1.0)
+        else:
+            ax.set_title(f"{spec.name}: all {int(ok.sum())} touchdowns", fontsize=10)
     _save(fig, path)
     return True
 
@@ -579,7 +594,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     """About ten lines of the summary for the terminal."""
     camp, ep, o = summary["campaign"], summary["episodes"], summary["overall"]
     run = summary.get("run")
-    took = f", {run['wall_s']:.1f} s ({run['backend']}, {run['workers']} workers)" if run else ""
+    took = (f", {run['wall_s']:.1f} s ({run['backend']}, {run['workers']} worker{'' if run['workers'] == 1 else 's'})"
+            if run else "")
     lines = [(f"campaign {camp['name']!r} (spec {camp['spec_hash']}, {camp['loop']} loop, {Path(camp['controller']).name}): "
              f"{ep['total']} episode{'' if ep['total'] == 1 else 's'}, {ep['flown']} flown, {ep['not_flown']} not flown{took}")]
     lines.append(f"  success: {o['success']['count']}/{o['flown']} = {_rate_text(o['success'])} (spec bounds, Wilson 95 %); "

@@ -20,6 +20,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
+import functools
 import hashlib
 import itertools
 import json
@@ -90,7 +91,10 @@ SCHEMA: dict[str, dict[str, dict[str, Any]]] = {
         "name": _key(None, "string", "campaign name (default: the file name)"),
         "description": _key("", "string", "one line for the report"),
         "seed": _key(0, "integer", "campaign seed: the design and every episode's run seed derive from it"),
-        "episodes": _key(20, "integer", "uniform / lhs: envelope draws per scenario; grid: seeds per grid point"),
+        "episodes": _key(20, "integer", "uniform / lhs: envelope draws per scenario; grid (or no envelope): seeds per grid point"),
+        "seeds": _key(None, "list of integers",
+                      "explicit run seeds (as `landsim run --seed`): every point of the design is flown once with each; "
+                      "with grid or no envelope it replaces `episodes`"),
     },
     "scenarios": {
         "names": _key(["nominal"], "list of strings",
@@ -197,6 +201,7 @@ class CampaignSpec:
     worst: int
     source: str = ""
     text: str = ""  #: the spec file's text
+    seeds: tuple[int, ...] | None = None  #: explicit run seeds (else derived from the seed and the index)
 
     @property
     def navigation(self) -> str:
@@ -206,7 +211,7 @@ class CampaignSpec:
     def camera(self) -> str:
         return LOOPS[self.loop][1]
 
-    @property
+    @functools.cached_property  # every row is stamped with it
     def content_hash(self) -> str:
         """SHA-256 (hex, 16 digits) of what decides the episodes and their
         results: the validated content, the base scenarios' documents and the
@@ -221,6 +226,8 @@ class CampaignSpec:
             "controller": Path(self.controller).name, "sensing": self.sensing,
             "bounds": dataclasses.asdict(self.bounds),
         }
+        if self.seeds is not None:  # (absent otherwise, so that specs without seeds keep their hash)
+            doc["seeds"] = list(self.seeds)
         h.update(json.dumps(doc, sort_keys=True, default=list).encode())
         path = Path(self.controller)
         if path.suffix not in (".py", ".zip"):
@@ -232,16 +239,21 @@ class CampaignSpec:
         return h.hexdigest()[:16]
 
     def episodes(self) -> list[Episode]:
-        """Every episode, in index order."""
-        points = _design(self)
-        out = []
-        for s_name in self.scenarios:
-            for params in points:
-                out.append(Episode(index=len(out), scenario=s_name, params=params, seed=0))
-        return [dataclasses.replace(e, seed=episode_seed(self.seed, e.index)) for e in out]
+        """Every episode, in index order: per base scenario, per design point,
+        per seed (the listed ``seeds``, else one derived from the campaign seed
+        and the episode's index)."""
+        if self.seeds is None:
+            points = _design(self)
+            out = [(s_name, params) for s_name in self.scenarios for params in points]
+            return [Episode(index=i, scenario=s_name, params=params, seed=episode_seed(self.seed, i))
+                    for i, (s_name, params) in enumerate(out)]
+        repeated = self.method == "grid" or not self.envelope  # there `episodes` repeats each point: once here
+        points = _design(dataclasses.replace(self, episodes_per_point=1) if repeated else self)
+        out = [(s_name, params, k) for s_name in self.scenarios for params in points for k in self.seeds]
+        return [Episode(index=i, scenario=s_name, params=params, seed=k) for i, (s_name, params, k) in enumerate(out)]
 
     def episode_count(self) -> int:
-        return len(self.scenarios) * len(_design(self))
+        return len(self.episodes())
 
     def scenario_document(self, episode: Episode) -> dict[str, Any]:
         """The base scenario's document with the overrides and the episode's
@@ -402,6 +414,15 @@ def spec_from_dict(data: dict[str, Any], *, name: str, source: str = "", text: s
     desc = _str("description", data.get("description", ""))
     seed = _int("seed", data.get("seed", 0), 0, 2**63 - 1)
     n = _int("episodes", data.get("episodes", SCHEMA[""]["episodes"]["default"]), 1, 10_000_000)
+    seeds = data.get("seeds")
+    if seeds is not None:
+        if not (isinstance(seeds, list) and seeds):
+            raise CampaignSpecError(f"seeds = {seeds!r} must be a non-empty list of run seeds, e.g. seeds = [0, 1, 2]")
+        for k in seeds:
+            _int("seeds: each", k, 0, 2**63 - 1)
+        if len(set(seeds)) != len(seeds):
+            raise CampaignSpecError(f"seeds = {seeds!r} repeats a seed")
+        seeds = tuple(seeds)
 
     sc = _table(data, "scenarios")
     _check_keys("[scenarios]", sc, "scenarios")
@@ -432,6 +453,9 @@ def spec_from_dict(data: dict[str, Any], *, name: str, source: str = "", text: s
     _check_keys("[sampling]", samp, "sampling")
     method = _str("[sampling] method", samp.get("method", "uniform"), SAMPLING_METHODS)
     points = _int("[sampling] grid_points", samp.get("grid_points", 3), 2, 101)
+    if seeds is not None and "episodes" in data and (method == "grid" or not env_t):
+        raise CampaignSpecError("give `seeds` or `episodes`, not both: with a grid (or no envelope) both say how often "
+                                "each point is flown")
     if "grid_points" in samp and method != "grid":
         raise CampaignSpecError(f"[sampling] grid_points is for method = \"grid\", not {method!r}: remove it")
 
@@ -500,7 +524,7 @@ def spec_from_dict(data: dict[str, Any], *, name: str, source: str = "", text: s
         name=nm, description=desc, seed=seed, episodes_per_point=n, scenarios=tuple(names), base_data=base_data,
         envelope=envelope, method=method, grid_points=points, overrides=overrides, randomization=randomization,
         loop=loop, controller=controller, sensing=sensing, bounds=bounds, group_by=tuple(group_by), bins=bins,
-        worst=worst, source=source, text=text,
+        worst=worst, source=source, text=text, seeds=seeds,
     )
 
 
