@@ -14,10 +14,13 @@ message gives the ``--resume`` command).
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
+import json
 import shlex
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 from landsim.fileio import folder_problem
 
@@ -167,7 +170,12 @@ def _rereport(args) -> int:
         table = read_results(folder)
     except (CampaignSpecError, FileNotFoundError) as exc:
         return _fail(f"--report {folder}: {exc}")
-    print(format_summary(write_report(spec, folder, table)))
+    # the run that flew it (wall time, backend) is kept from the report being replaced
+    run = None
+    with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+        previous = json.loads((folder / "summary.json").read_text())["run"]
+        run = SimpleNamespace(**previous) if previous else None
+    print(format_summary(write_report(spec, folder, table, run=run)))
     return 0
 
 
