@@ -459,3 +459,19 @@ def test_readme_holds_the_campaign_schema():
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
     assert schema_text() in readme, "README's campaign table is stale: paste `python -m landsim campaign --schema`"
+
+
+def test_randomization_is_drawn_from_the_episode_and_kept_flyable(tmp_path):
+    from landsim.campaign.episode import build_scenario
+
+    spec = load_spec(_write(tmp_path, SMALL + '\n[randomization]\npreset = "mild"\nairspeed_mps = [-0.5, 0.5]\n'))
+    eps = spec.episodes()
+    a, b = build_scenario(spec, eps[0]), build_scenario(spec, eps[1])
+    assert a == build_scenario(spec, eps[0])  # the same draws for the same episode
+    assert a.approach.distance_m != b.approach.distance_m  # mild: +-50 m
+    assert abs(a.approach.airspeed_mps - 14.0) <= 0.5 and abs(b.approach.airspeed_mps - 14.0) <= 0.5
+    # the draws are on top of the envelope's value, not instead of it
+    doc = spec.scenario_document(eps[0])
+    assert abs(a.approach.height_offset_m - doc["approach"]["height_offset_m"]) <= 5.0
+    with pytest.raises(CampaignSpecError, match="randomization"):
+        load_spec(_write(tmp_path, SMALL + "\n[randomization]\nairspeed_mps = [-9.0, 0.5]\n", "bad.toml"))
