@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import datetime as _dt
 import signal
 import sys
 import threading
@@ -37,6 +36,7 @@ from pathlib import Path
 
 from landsim.fileio import file_problem as _file_problem
 from landsim.fileio import folder_problem as _folder_problem
+from landsim.fileio import new_run_folder
 
 __all__ = ["main"]
 
@@ -85,13 +85,7 @@ def _fail(message: str) -> int:
 
 
 def _default_out(scenario: str, seed: int) -> Path:
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = Path("landsim-runs") / f"{Path(scenario).stem}-seed{seed}-{stamp}"
-    out, k = base, 1
-    while out.exists():
-        k += 1
-        out = base.with_name(f"{base.name}-{k}")
-    return out
+    return new_run_folder(f"{Path(scenario).stem}-seed{seed}")
 
 
 def _cmd_run(args) -> int:

@@ -13,13 +13,14 @@ path first, so that bad input writes nothing).
 from __future__ import annotations
 
 import contextlib
+import datetime
 import errno
 import os
 import tempfile
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["write_atomic", "atomic_path", "folder_problem", "file_problem"]
+__all__ = ["write_atomic", "atomic_path", "folder_problem", "file_problem", "new_run_folder"]
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -114,3 +115,16 @@ def file_problem(path: Path, *, new_folder: Path | None = None) -> str | None:
         return None if why is None else f"cannot write into folder '{parent}' ({why})"
     except OSError as exc:
         return exc.strerror or str(exc)
+
+
+def new_run_folder(stem: str) -> Path:
+    """A folder name under ``./landsim-runs/`` that does not exist yet:
+    ``STEM-YYYYmmdd-HHMMSS``, with ``-2``, ``-3``, ... if that one does (the
+    default output folder of ``run`` and ``campaign``). Creates nothing."""
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path("landsim-runs") / f"{stem}-{stamp}"
+    out, k = base, 1
+    while out.exists():
+        k += 1
+        out = base.with_name(f"{base.name}-{k}")
+    return out

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from proc_util import alive, children
 
 from landsim.campaign.run import run_campaign
 from landsim.campaign.spec import CampaignSpecError, episode_seed, load_spec, spec_from_dict
@@ -252,7 +253,7 @@ def test_resume_after_the_driver_is_killed_flies_each_episode_once(reference, tm
             assert proc.poll() is None, proc.stderr.read()
             assert time.monotonic() < deadline
             time.sleep(0.05)
-        workers = _children(proc.pid)
+        workers = children(proc.pid)
         assert workers
         os.kill(proc.pid, signal.SIGKILL)  # the driver only; its workers notice and exit
         proc.wait(timeout=30)
@@ -274,29 +275,13 @@ def test_resume_after_the_driver_is_killed_flies_each_episode_once(reference, tm
     _same(_content(fresh.table), _content(table))
     # the processes of the killed driver did not outlive it
     deadline = time.monotonic() + 10.0
-    while any(map(_alive, workers)) and time.monotonic() < deadline:
+    while any(map(alive, workers)) and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert not any(map(_alive, workers)), [p for p in workers if _alive(p)]
+    assert not any(map(alive, workers)), [p for p in workers if alive(p)]
 
 
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
-def _children(pid: int) -> list[int]:
-    kids = []
-    for p in Path("/proc").iterdir():
-        if p.name.isdigit():
-            try:
-                if int((p / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
-                    kids.append(int(p.name))
-            except OSError:
-                continue
-    return kids
 
 
 KILLER = """\

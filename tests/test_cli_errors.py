@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from proc_util import alive
 
 from landsim.scenario import ScenarioError, scenario_from_dict
 
@@ -41,13 +42,6 @@ def _one_error(proc: subprocess.CompletedProcess, *parts: str) -> str:
     return err
 
 
-def _alive(pid: int) -> bool:
-    """Whether process ``pid`` exists and is not a zombie."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
 def _processes_naming(text: str) -> list[int]:
@@ -59,7 +53,7 @@ def _processes_naming(text: str) -> list[int]:
                 cmdline = (p / "cmdline").read_bytes().decode(errors="replace")
             except OSError:
                 continue
-            if text in cmdline and _alive(int(p.name)):
+            if text in cmdline and alive(int(p.name)):
                 pids.append(int(p.name))
     return pids
 

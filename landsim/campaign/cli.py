@@ -14,15 +14,13 @@ message gives the ``--resume`` command).
 
 from __future__ import annotations
 
-import contextlib
-import datetime as _dt
 import json
 import shlex
 import sys
 from pathlib import Path
 from types import SimpleNamespace
 
-from landsim.fileio import folder_problem
+from landsim.fileio import folder_problem, new_run_folder
 
 __all__ = ["add_arguments", "main"]
 
@@ -54,16 +52,6 @@ EXIT_INTERRUPTED = 130
 def _fail(message: str) -> int:
     print(f"landsim: error: {message}", file=sys.stderr)
     return EXIT_BAD_INPUT
-
-
-def _default_out(name: str, what: str = "campaign") -> Path:
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = Path("landsim-runs") / f"{what}-{name}-{stamp}"
-    out, k = base, 1
-    while out.exists():
-        k += 1
-        out = base.with_name(f"{base.name}-{k}")
-    return out
 
 
 def main(args) -> int:
@@ -99,7 +87,7 @@ def main(args) -> int:
             import ray  # noqa: F401
         except ImportError:
             return _fail("--backend ray needs Ray: pip install 'landsim[cluster]' (or pip install ray)")
-    out = Path(args.out) if args.out else _default_out(spec.name, "search" if args.search else "campaign")
+    out = Path(args.out) if args.out else new_run_folder(f"{'search' if args.search else 'campaign'}-{spec.name}")
     problem = folder_problem(out)
     if problem:
         return _fail(f"--out {out}: {problem}")
@@ -127,7 +115,6 @@ def main(args) -> int:
         if isinstance(exc, KeyboardInterrupt):
             return EXIT_INTERRUPTED
         raise
-    import json
 
     summary = json.loads((out / "summary.json").read_text())
     print(format_summary(summary))
@@ -160,40 +147,19 @@ def _search(args, spec, out: Path) -> int:
 def _rereport(args) -> int:
     from landsim.campaign.report import format_summary, write_report
     from landsim.campaign.spec import CampaignSpecError
-    from landsim.campaign.store import read_results
+    from landsim.campaign.store import folder_spec, read_meta, read_results
 
     folder = Path(args.report)
     if not (folder / "campaign.json").is_file():
         return _fail(f"--report {folder}: not a campaign folder (no campaign.json)")
     try:
-        spec = _folder_spec(folder)
+        spec = folder_spec(folder)
         table = read_results(folder)
-    except (CampaignSpecError, FileNotFoundError) as exc:
+    except (CampaignSpecError, OSError) as exc:
         return _fail(f"--report {folder}: {exc}")
-    # the run that flew it (wall time, backend) is kept from the report being replaced
-    run = None
-    with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
-        previous = json.loads((folder / "summary.json").read_text())["run"]
-        run = SimpleNamespace(**previous) if previous else None
-    print(format_summary(write_report(spec, folder, table, run=run)))
+    last = read_meta(folder).get("last_run")  # the run that flew it: wall time, backend
+    print(format_summary(write_report(spec, folder, table, run=SimpleNamespace(**last) if last else None)))
     return 0
-
-
-def _folder_spec(folder: Path):
-    """The spec of a campaign folder: its copy of the spec's text, with paths
-    in it read relative to where the spec was (campaign.json's ``source``)."""
-    import json
-    import tomllib
-
-    from landsim.campaign.spec import CampaignSpecError, spec_from_dict
-
-    meta = json.loads((folder / "campaign.json").read_text())
-    text = (folder / "spec.toml").read_text(encoding="utf-8")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignSpecError(f"{folder / 'spec.toml'} is not valid TOML: {exc}") from None
-    return spec_from_dict(data, name=meta.get("name", folder.name), source=meta.get("source", ""), text=text)
 
 
 def _compare(args) -> int:

@@ -25,22 +25,16 @@ writes ``compare.md``, ``compare.json`` and ``compare_sink.png`` there;
 
 from __future__ import annotations
 
-import json
+import contextlib
 import math
 import os
-import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
-
-from landsim.campaign.store import read_results
+from landsim.campaign.store import folder_spec, read_meta, read_results
 from landsim.fileio import atomic_path, write_atomic
 from landsim.judge import PROJECT_BOUNDS
 from landsim.stats import wilson_interval
@@ -147,17 +141,18 @@ def _labels(dir_a: Path, dir_b: Path) -> tuple[str, str]:
 
 
 def _campaign_info(folder: Path, label: str, table) -> dict[str, Any]:
-    """Name and bounds from the folder's ``campaign.json`` and ``spec.toml`` (defaults if missing)."""
-    meta, bounds = {}, {}
-    try:
-        meta = json.loads((folder / "campaign.json").read_text())
-        bounds = tomllib.loads((folder / "spec.toml").read_text()).get("bounds", {})
-    except (OSError, ValueError):
-        pass
+    """Name and bounds of the folder's campaign (the project's bounds if its spec no longer loads)."""
+    from landsim.campaign.spec import CampaignSpecError
+
+    meta, bounds = {}, PROJECT_BOUNDS
+    with contextlib.suppress(OSError, ValueError):
+        meta = read_meta(folder)
+    with contextlib.suppress(OSError, CampaignSpecError):
+        bounds = folder_spec(folder).bounds
     return {
         "label": label, "folder": str(folder), "name": meta.get("name", folder.name),
         "spec_hash": sorted(set(table.column("spec_hash").to_pylist())),
-        "bounds": {k: float(bounds.get(k, getattr(PROJECT_BOUNDS, k))) for k in ("along_m", "across_m", "sink_rate_mps")},
+        "bounds": {k: float(getattr(bounds, k)) for k in ("along_m", "across_m", "sink_rate_mps")},
     }
 
 

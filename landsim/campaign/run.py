@@ -85,9 +85,11 @@ def run_campaign(spec: CampaignSpec, out: str | os.PathLike, *, workers: int | N
         engine.close()
         bar.close()
         store.flush()
-    table = store.finish()
+    workers_used = getattr(engine, "workers", 0) or 0
+    table = store.finish(run={"wall_s": time.perf_counter() - t0, "backend": engine.name, "workers": workers_used,
+                              "flown_now": flown, "skipped": len(done)})
     result = CampaignRun(out=Path(out), table=table, flown_now=flown, skipped=len(done),
-                         wall_s=time.perf_counter() - t0, backend=engine.name, workers=getattr(engine, "workers", 0) or 0)
+                         wall_s=time.perf_counter() - t0, backend=engine.name, workers=workers_used)
     if report:
         from landsim.campaign.report import write_report
 

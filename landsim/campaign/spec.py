@@ -52,6 +52,7 @@ __all__ = [
     "VIRTUAL_KEYS",
     "load_spec",
     "spec_from_dict",
+    "spec_from_text",
     "builtin_campaigns",
     "episode_seed",
     "schema_text",
@@ -552,15 +553,23 @@ def load_spec(name_or_path: str | Path) -> CampaignSpec:
             + f": give the path of a .toml file or one of the examples: {', '.join(builtins) or 'none installed'}")
     try:
         body = path.read_text(encoding="utf-8")
-        data = tomllib.loads(body)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignSpecError(f"campaign spec '{path}' is not valid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise CampaignSpecError(f"cannot read campaign spec '{path}': {exc}") from None
+    return spec_from_text(body, name=path.stem, source=str(path), where=str(path))
+
+
+def spec_from_text(text: str, *, name: str, source: str = "", where: str = "") -> CampaignSpec:
+    """Parse and validate a spec's TOML text (paths in it relative to ``source``'s
+    folder); ``where`` prefixes the error messages (default: ``source``)."""
+    where = where or source or name
     try:
-        return spec_from_dict(data, name=path.stem, source=str(path), text=body)
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignSpecError(f"campaign spec '{where}' is not valid TOML: {exc}") from None
+    try:
+        return spec_from_dict(data, name=name, source=source, text=text)
     except CampaignSpecError as exc:
-        raise CampaignSpecError(f"{path}: {exc}") from None
+        raise CampaignSpecError(f"{where}: {exc}") from None
 
 
 def schema_text() -> str:

@@ -4,7 +4,7 @@ and ``--resume`` can pick up where it stopped.
 
 Layout of the output folder::
 
-    campaign.json          spec hash, code hash, episode count, landsim version, started
+    campaign.json          spec hash, code hash, episode count, landsim version, started, the last run
     spec.toml              the spec as given (its text)
     parts/part-*.parquet   rows as they arrive (each file written to a temporary name, then renamed)
     episodes.parquet       at the end: every row, one per index, sorted (the parts are then removed)
@@ -33,7 +33,7 @@ from landsim.campaign.episode import COLUMNS, code_hash, param_column
 from landsim.campaign.spec import CampaignSpec
 from landsim.fileio import atomic_path, write_atomic
 
-__all__ = ["ResultStore", "CampaignExistsError", "read_results", "schema"]
+__all__ = ["ResultStore", "CampaignExistsError", "read_results", "read_meta", "folder_spec", "schema"]
 
 _ARROW = {"int64": pa.int64(), "float64": pa.float64(), "string": pa.string(), "bool": pa.bool_()}
 
@@ -55,6 +55,27 @@ def schema(spec: CampaignSpec) -> pa.Schema:
         params.append(pa.field(param_column(r.key), t))
     fixed = [pa.field(k, _ARROW[t]) for k, t in COLUMNS.items()]
     return pa.schema(fixed[:3] + params + fixed[3:])
+
+
+def read_meta(out_dir: str | os.PathLike) -> dict[str, Any]:
+    """A campaign folder's ``campaign.json``."""
+    return json.loads((Path(out_dir) / "campaign.json").read_text())
+
+
+def folder_spec(out_dir: str | os.PathLike) -> CampaignSpec:
+    """The spec of a campaign folder: its copy of the spec's text, with the
+    paths in it read relative to where the spec was (``campaign.json``'s ``source``).
+
+    Raises:
+        CampaignSpecError: the copy no longer validates (e.g. a base scenario file moved).
+        OSError: no campaign.json or spec.toml.
+    """
+    from landsim.campaign.spec import spec_from_text
+
+    out = Path(out_dir)
+    meta = read_meta(out)
+    return spec_from_text((out / "spec.toml").read_text(encoding="utf-8"), name=meta.get("name", out.name),
+                          source=meta.get("source", ""), where=str(out / "spec.toml"))
 
 
 def read_results(out_dir: str | os.PathLike) -> pa.Table:
@@ -157,9 +178,15 @@ class ResultStore:
             pq.write_table(table, tmp, compression="zstd")
         self._pending = []
 
-    def finish(self) -> pa.Table:
-        """Flush, gather every row into ``episodes.parquet`` and remove the parts; returns the table."""
+    def finish(self, run: dict[str, Any] | None = None) -> pa.Table:
+        """Flush, gather every row into ``episodes.parquet`` and remove the
+        parts; ``run`` (wall time, backend, workers, ...) is kept in
+        campaign.json as ``last_run`` (a report written again later shows it).
+        Returns the table."""
         self.flush()
+        if run is not None:
+            meta = read_meta(self.out)
+            write_atomic(self.out / "campaign.json", (json.dumps({**meta, "last_run": run}, indent=2) + "\n").encode())
         table = read_results(self.out)
         with atomic_path(self.out / "episodes.parquet") as tmp:
             pq.write_table(table, tmp, compression="zstd")
