@@ -94,17 +94,17 @@ class Approach:
 
 @dataclass(frozen=True)
 class Wind:
-    """Steady wind, discrete gusts, and JSBSim's turbulence model."""
+    """Steady wind, discrete gusts and turbulence."""
 
     speed_mps: float = _spec(0.0, "m/s", "steady wind speed", 0.0, 25.0)
     from_deg: float = _spec(0.0, "deg", "true direction the wind blows from", 0.0, 360.0)
     gust_mps: float = _spec(0.0, "m/s", "peak of random 1-cosine gusts along the wind direction", 0.0, 15.0)
     gust_interval_s: float = _spec(8.0, "s", "mean time between gusts (Poisson)", 1.0, 600.0)
     gust_length_s: float = _spec(3.0, "s", "duration of one gust", 0.5, 30.0)
-    turbulence: str = _spec("none", "", "JSBSim turbulence model", choices=("none", "milspec", "tustin"))
+    turbulence: str = _spec("none", "", "milspec: MIL-F-8785C low-altitude model on the height above ground (landsim's); tustin: JSBSim's, on the altitude above sea level (fields near sea level only)", choices=("none", "milspec", "tustin"))
     turbulence_w20_mps: float = _spec(0.0, "m/s", "wind speed at 6 m (20 ft) that sets the low-altitude turbulence intensity", 0.0, 25.0)
-    turbulence_severity: int = _spec(3, "", "MIL-F-8785C probability-of-exceedance index (1 light .. 7 extreme) above 600 m", 1, 7)
-    turbulence_seed: int = _spec(-1, "", "seed of JSBSim's turbulence generator; -1 derives it from the run seed", -1, 2**31 - 1)
+    turbulence_severity: int = _spec(3, "", "MIL-F-8785C probability-of-exceedance index (1 light .. 7 extreme) of JSBSim's tustin model above 600 m ASL", 1, 7)
+    turbulence_seed: int = _spec(-1, "", "seed of the turbulence generator; -1 derives it from the run seed", -1, 2**31 - 1)
 
 
 @dataclass(frozen=True)

@@ -46,11 +46,12 @@ from landsim.world.dynamics import (
     Touchdown,
     TruthState,
 )
-from landsim.world.wind import GustModel, TurbulenceConfig
+from landsim.world.wind import DrydenTurbulence, GustModel, TurbulenceConfig
 
 __all__ = [
     "Simulation",
     "LOG_COLUMNS",
+    "GO_AROUND_CLIMB_S",
     "STOPPED_SPEED_MPS",
 ]
 
@@ -62,6 +63,10 @@ STOPPED_SPEED_MPS = 0.3
 #: Columns of :attr:`Simulation.log` (one row per control step); the controls
 #: are those the dynamics applied during the step (clipped to [-1, 1], see
 #: :meth:`landsim.world.dynamics.Dynamics.step`), not those requested.
+#: after a controller declares a go-around, the episode flies on for this
+#: long (the climb-out is judged too) before it ends as ``go-around``, s
+GO_AROUND_CLIMB_S = 5.0
+
 LOG_COLUMNS = (
     "t_s",
     "x_m",
@@ -197,7 +202,10 @@ class Simulation:
         turb_seed = w.turbulence_seed
         if turb_seed < 0:
             turb_seed = int(make_rng(self.seed, "turbulence").integers(0, 2**31 - 1))
-        self._turbulence = TurbulenceConfig(w.turbulence, w.turbulence_w20_mps, w.turbulence_severity, turb_seed)
+        # "milspec" is landsim's MIL-F-8785C model on the height above ground
+        # (landsim.world.wind explains why not JSBSim's); "tustin" is JSBSim's.
+        jsbsim_model = "none" if w.turbulence == "milspec" else w.turbulence
+        self._turbulence = TurbulenceConfig(jsbsim_model, w.turbulence_w20_mps, w.turbulence_severity, turb_seed)
         self._gusts = GustModel(
             make_rng(self.seed, "gusts"),
             amplitude_mps=w.gust_mps,
@@ -206,15 +214,23 @@ class Simulation:
             horizon_s=sc.limits.time_s,
         )
         self._wind_dir = self.wind_direction_W()
-        truth = self.dynamics.reset(
-            self.initial_condition(), wind_W_mps=self._wind_at(0.0), turbulence=self._turbulence, trim=True
-        )
+        self._dryden = None
+        if w.turbulence == "milspec" and w.turbulence_w20_mps > 0.0:
+            self._dryden = DrydenTurbulence(np.random.default_rng(turb_seed), w20_mps=w.turbulence_w20_mps,
+                                            direction_W=self._wind_dir if w.speed_mps > 0.0 else None)
+        ic = self.initial_condition()
+        wind0 = self._wind_at(0.0)
+        if self._dryden is not None:
+            wind0 = wind0 + self._dryden.wind_W(-float(ic.pos_W_m[2]))
+        truth = self.dynamics.reset(ic, wind_W_mps=wind0, turbulence=self._turbulence, trim=True)
         self.trim = self.dynamics.trim_controls()
         self.log = np.full((self._steps_limit // self.steps_per_control + 2, len(LOG_COLUMNS)), np.nan)
         self._n = 0
         self._rows = 0
         self.outcome = Outcome.RUNNING
         self.reason = ""
+        self._go_around_t = None
+        self._go_around_reason = ""
         self._last_controls = self.trim
         self._log_row(truth, self.trim)
         frame = None
@@ -322,7 +338,13 @@ class Simulation:
         """
         if self.outcome is not Outcome.RUNNING:
             raise RuntimeError(f"the episode has ended ({self.outcome.value}); call reset()")
-        if self._gusts.starts_s.size:
+        if self._dryden is not None:
+            s0 = self.dynamics.state
+            height = -float(s0.pos_W_m[2])
+            self._dryden.advance(height_m=height, airspeed_mps=s0.airspeed_mps,
+                                 dt_s=self.steps_per_control * PHYSICS_DT_S)
+            self.dynamics.set_wind(self._wind_at(s0.t_s) + self._dryden.wind_W(height))
+        elif self._gusts.starts_s.size:
             self.dynamics.set_wind(self._wind_at(self.dynamics.state.t_s))
         before = self.dynamics.state.t_s
         n = min(self.steps_per_control, self._steps_limit - self._n)
@@ -344,6 +366,20 @@ class Simulation:
         else:
             nav = NavState.from_truth(truth)
         return StepResult(truth, nav, self.outcome, frame, controls=applied, **delivered)
+
+    @property
+    def go_around_t_s(self) -> float | None:
+        """When the controller declared a go-around (None: it has not)."""
+        return self._go_around_t
+
+    def go_around(self, reason: str) -> None:
+        """The controller abandons the approach (the first call counts): the
+        episode goes on for :data:`GO_AROUND_CLIMB_S` -- the climb-out is flown
+        and judged like the rest (a ground contact in it is a touchdown or a
+        crash) -- then ends as :attr:`Outcome.GO_AROUND`."""
+        if self._go_around_t is None and self.outcome is Outcome.RUNNING:
+            self._go_around_t = float(self.dynamics.state.t_s)
+            self._go_around_reason = str(reason)
 
     def interrupt(self, reason: str = "interrupted") -> None:
         """Mark a running episode as stopped from outside (Ctrl-C, an error)."""
@@ -371,8 +407,10 @@ class Simulation:
         else:
             if abs(y) > lim.max_lateral_m or s.height_m > lim.max_height_m:
                 return Outcome.OUT_OF_BOUNDS, "left the approach box"
-            if x > self.runway_end_x_m:
+            if x > self.runway_end_x_m and self._go_around_t is None:  # a go-around climbs out over it
                 return Outcome.OUT_OF_BOUNDS, "overflew the runway end without touching down"
+        if td is None and self._go_around_t is not None and s.t_s >= self._go_around_t + GO_AROUND_CLIMB_S - 1e-9:
+            return Outcome.GO_AROUND, f"went around at {self._go_around_t:.1f} s: {self._go_around_reason}"
         if self._n >= self._steps_limit:
             return Outcome.TIMEOUT, f"time limit of {lim.time_s:g} s reached"
         return Outcome.RUNNING, ""
@@ -449,6 +487,9 @@ class Simulation:
         next_report = 0.0
         while not result.done:
             controls = controller.act(result.nav)
+            reason = getattr(controller, "go_around_reason", "")
+            if reason:
+                self.go_around(reason)
             result = self.step(controls)
             if on_frame is not None and result.frame is not None:
                 on_frame(result.frame)

@@ -69,7 +69,14 @@ class NavState:
 
 
 class Controller(Protocol):
-    """A landing controller: the baseline autopilot, a trained policy, ..."""
+    """A landing controller: the baseline autopilot, a trained policy, ...
+
+    A controller that can abandon an approach says so with a non-empty
+    ``go_around_reason`` attribute (optional: controllers without one never
+    go around); :meth:`landsim.sim.Simulation.run` then flies it on for
+    :data:`landsim.sim.GO_AROUND_CLIMB_S` and ends the episode as
+    :attr:`Outcome.GO_AROUND` unless something touched the ground meanwhile.
+    """
 
     def reset(self, scenario: Scenario) -> None: ...
 
@@ -83,6 +90,8 @@ class Outcome(str, enum.Enum):
     LANDED = "landed"
     CRASHED = "crashed"
     TIMEOUT = "timeout"
+    #: the controller abandoned the approach and climbed away (not landed, not a crash)
+    GO_AROUND = "go-around"
     OUT_OF_BOUNDS = "out-of-bounds"
     INTERRUPTED = "interrupted"
 

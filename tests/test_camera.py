@@ -367,7 +367,7 @@ def test_gimbal_and_zoom_follow_the_estimate_and_re_acquire_the_target_after_a_b
     ctl = load_controller("baseline")
     r = sim.reset()
     ctl.reset(sc)
-    t_bad, target = 21.0, sim.camera.target.centre_W_m
+    t_bad, target = 20.7, sim.camera.target.centre_W_m
     frames = []  # (t_s, axis miss [deg], pose from the frame, a recovery fix delivered)
     while not r.done:
         r = sim.step(ctl.act(r.nav))

@@ -37,9 +37,8 @@ def test_baseline_lands_within_bounds(name, seed):
 def test_baseline_lands_the_harder_scenarios(name):
     sim, s = fly(name, 0)
     assert s["outcome"] == "landed", s["reason"]
-    # the project's bound, not a looser one. Seed 0 measured: turbulent 0.615 m/s
-    # (along +0.59 m, across +0.18 m), offset-start 0.426 m/s (+0.80 m, -0.99 m).
-    # Other turbulent seeds can miss it (README: 18/20, gusts at the flare).
+    # the project's bound, not a looser one. Seed 0 measured: turbulent 0.257 m/s
+    # (along +1.75 m, across -0.39 m), offset-start 0.289 m/s (+0.65 m, -0.20 m).
     td = s["touchdown"]
     assert 0.0 < td["sink_rate_mps"] <= SINK_MPS
     assert abs(td["along_m"]) <= ALONG_M and abs(td["across_m"]) <= ACROSS_M
@@ -112,3 +111,50 @@ def test_timeout_and_out_of_bounds_outcomes(tmp_path):
     sim = Simulation(sc, seed=0)
     assert sim.run(HardRight()) is Outcome.OUT_OF_BOUNDS
     assert "approach box" in sim.reason
+
+
+def _high_in_a_tailwind():
+    # 20 m above a 5 deg glide path in a 2 m/s tailwind: at idle the X8 (a
+    # flying wing, no airbrakes) cannot lose that height before the runway
+    import dataclasses
+
+    base = load_scenario("nominal")
+    return dataclasses.replace(
+        base,
+        approach=dataclasses.replace(base.approach, glide_path_deg=5.0, airspeed_mps=16.0, height_offset_m=20.0,
+                                     distance_m=600.0),
+        wind=dataclasses.replace(base.wind, speed_mps=2.0, from_deg=(base.runway.heading_deg + 180.0) % 360.0),
+    )
+
+
+def test_an_approach_that_is_not_stabilised_goes_around_and_climbs_out():
+    sim = Simulation(_high_in_a_tailwind(), seed=0)
+    controller = load_controller("baseline")
+    assert sim.run(controller) is Outcome.GO_AROUND
+    # the gate fired where the glide path crosses the 10 m decision height, 10-13 m high
+    assert "off the glide path" in controller.go_around_reason and controller.go_around_reason in sim.reason
+    assert sim.touchdown() is None
+    log = sim.logged()
+    t_declared = sim.go_around_t_s
+    assert log["t_s"][-1] == pytest.approx(t_declared + 5.0, abs=0.05)  # GO_AROUND_CLIMB_S flown, then judged
+    k = int((log["t_s"] <= t_declared).sum()) - 1
+    assert log["height_m"][-1] > log["height_m"][k] + 5.0  # climbing away, over the runway end if need be
+    assert (log["throttle"][k + 1:] == 1.0).all()
+    s = summarise(sim, controller="baseline")
+    assert s["outcome"] == "go-around" and s["touchdown"] is None
+    from landsim.judge import PROJECT_BOUNDS
+
+    assert PROJECT_BOUNDS.margin(s["outcome"], s["touchdown"]) == -1.0  # not landed, not a crash
+    assert not PROJECT_BOUNDS.contains(s["outcome"], s["touchdown"])
+
+
+def test_a_stabilised_approach_does_not_go_around():
+    # the same start on the glide path lands
+    import dataclasses
+
+    sc = _high_in_a_tailwind()
+    sc = dataclasses.replace(sc, approach=dataclasses.replace(sc.approach, height_offset_m=0.0))
+    sim = Simulation(sc, seed=0)
+    controller = load_controller("baseline")
+    assert sim.run(controller) is Outcome.LANDED, sim.reason
+    assert controller.go_around_reason == "" and sim.go_around_t_s is None

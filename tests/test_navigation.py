@@ -60,33 +60,40 @@ def _independent_samples(x) -> int:
     return max(1, int(n / tau))
 
 
-@pytest.mark.parametrize("name, seed", [
-    ("nominal", 1),
-    pytest.param("crosswind", 2, marks=pytest.mark.xfail(
+@pytest.mark.parametrize("name, seeds", [
+    ("nominal", (1, 2, 3, 4)),
+    pytest.param("crosswind", (0, 1, 2, 3), marks=pytest.mark.xfail(
         raises=FilterInconsistent, strict=True,
         reason="the filter is overconfident in attitude in fast mode in turbulence, mostly about body z "
-               "(measured at commit time: crosswind seeds 0 / 1 / 2 attitude NEES 4.82 / 12.98 / 5.51, nominal 3: "
-               "4.11, against 1.98-4.23 for ~18 independent samples; full-state NEES 183-505 on crosswind 0-2; the "
-               "vision NIS is 3.0-3.7 for 6 dof, so the vision fixes are not the overconfident part)")),
+               "(measured: crosswind seeds 0-3 attitude NEES 4.20 / 6.84 / 3.82 / 2.91, pooled 4.43 over 84 "
+               "independent samples against 2.50-3.55; turbulent seeds 0-3 pooled 10.2)")),
 ])
-def test_lands_on_the_estimate_in_fast_mode(name, seed):
-    sim, s, e = fly(load_scenario(name), seed, "frames")
-    assert_landed(s)
-    # The attitude NEES (3 dof) averaged over the vision phase lies in the 95 %
-    # chi-square interval of a mean of independent samples. Successive fixes are
-    # correlated through the filter (NEES autocorrelation time ~9 fixes), so the
-    # interval is that for the run's independent samples, not for every fix
-    # (the report's nees_attitude_95, 2.65-3.37 for ~177 fixes, is too narrow).
-    # Measured: nominal seed 1, mean 3.337 over 177 fixes, 18 independent: 1.98-4.23.
-    fixes = sim.evaluator.fixes
-    first = next(i for i, f in enumerate(fixes) if f.accepted)
-    values = np.array([nees(f.fused_err[:3], f.fused_cov[:3, :3]) for f in fixes[first:]])
-    assert values.mean() == pytest.approx(e["consistency"]["nees_attitude_mean"], abs=1e-3)  # the report's figure
-    n_independent = _independent_samples(values)
-    assert 10 <= n_independent <= values.size // 5  # measured 18 of 177
+def test_lands_on_the_estimate_in_fast_mode(name, seeds):
+    # The attitude NEES (3 dof) averaged over the vision phases of the runs lies
+    # in the 95 % chi-square interval of a mean of independent samples.
+    # Successive fixes are correlated through the filter (NEES autocorrelation
+    # time 3-18 fixes), so the interval is that for the runs' independent
+    # samples, not for every fix (the report's nees_attitude_95 is too narrow).
+    # Several runs: one run's vision phase holds 8-42 independent samples, too
+    # few to tell an inconsistent filter from a run that drew small errors.
+    # Measured, nominal seeds 1-4: means 2.25 / 2.39 / 3.88 / 3.78 over
+    # 143 / 143 / 141 / 144 fixes, 42 / 22 / 8 / 8 independent; pooled 3.07 over 80: 2.47-3.55.
+    pooled, n_independent = [], 0
+    for seed in seeds:
+        sim, s, e = fly(load_scenario(name), seed, "frames")
+        assert_landed(s)
+        fixes = sim.evaluator.fixes
+        first = next(i for i, f in enumerate(fixes) if f.accepted)
+        values = np.array([nees(f.fused_err[:3], f.fused_cov[:3, :3]) for f in fixes[first:]])
+        assert values.mean() == pytest.approx(e["consistency"]["nees_attitude_mean"], abs=1e-3)  # the report's figure
+        n = _independent_samples(values)
+        assert 5 <= n <= values.size // 3
+        pooled.append(values)
+        n_independent += n
+    values = np.concatenate(pooled)
     lo, hi = chi2_interval(3, n_samples=n_independent)
     if not lo <= values.mean() <= hi:
-        raise FilterInconsistent(f"{name} seed {seed}: attitude NEES {values.mean():.3f} outside {lo:.2f}-{hi:.2f} "
+        raise FilterInconsistent(f"{name} seeds {seeds}: attitude NEES {values.mean():.3f} outside {lo:.2f}-{hi:.2f} "
                                  f"({n_independent} independent samples of {values.size})")
 
 
@@ -100,9 +107,9 @@ def test_first_vision_fixes_are_not_gated(seed):
     sim.run(load_controller("baseline"))
     nav = sim.navigator
     poses = [u for u in nav.filter.updates if u.kind == "pose"]
-    assert len(poses) > 150
+    assert len(poses) > 125  # measured 143 and 143 (17.5-24.7 s: the view grazes below ~3 m at 45 m out)
     assert all(u.accepted and u.reason == "" for u in poses[:10])
-    assert poses[0].nis < 15.0  # 6 dof: measured 7.9 and 9.2
+    assert poses[0].nis < 15.0  # 6 dof: measured 7.2 and 8.0
     # the height variance the first fix met is of the order of the barometer
     # bias variance (0.25 m^2; measured 0.13, GNSS height pulls it lower),
     # not the 0.005 m^2 of fusing every barometer sample
@@ -142,17 +149,18 @@ def _attitude_error_A_deg(R_WA, truth) -> np.ndarray:
 
 
 def test_a_wrong_fix_is_rejected_and_an_outage_bridged(tmp_path):
-    sc = _with_faults(tmp_path, "wrong_fix_time_s = 22.0\nwrong_fix_deg = 10.0\ncamera_outage_start_s = 24.0\ncamera_outage_length_s = 2.0")
+    # the vision phase runs 17.5-24.7 s (measured): the wrong fix and the outage fall inside it
+    sc = _with_faults(tmp_path, "wrong_fix_time_s = 20.0\nwrong_fix_deg = 10.0\ncamera_outage_start_s = 21.5\ncamera_outage_length_s = 2.0")
     _, s, e, steps = _fly_steps(sc, 0)
     assert_landed(s)
     period_s, latency_s = 1.0 / sc.sensors.camera_hz, sc.sensors.camera_latency_s
     truth_at = {round(r.truth.t_s, 6): r.truth for r in steps}
     fixes = [f for r in steps for f in r.vision_fixes]
     events = [ev for r in steps for ev in r.events]
-    # injected once, into the first frame at or after 22 s (measured: 22.00 s)
+    # injected once, into the first frame at or after 20 s (measured: 20.00 s)
     (injected,) = [ev for ev in events if ev.kind == "wrong_fix"]
-    assert 22.0 <= injected.t_s < 22.0 + period_s
-    # the one rejected fix (of 142 measured) is the injected one, taken at its time and
+    assert 20.0 <= injected.t_s < 20.0 + period_s
+    # the one rejected fix (of 103 measured) is the injected one, taken at its time and
     # rejected by the gate when it arrived one camera latency later
     (bad,) = [f for f in fixes if not f.accepted]
     assert bad.t_s == injected.t_s and bad.reason == "gate" and bad.nis > 1e4  # measured NIS 1.7e6
@@ -163,13 +171,13 @@ def test_a_wrong_fix_is_rejected_and_an_outage_bridged(tmp_path):
     assert err[0] == pytest.approx(10.0, abs=0.05) and np.all(np.abs(err[1:]) < 0.05)
     # every other fix was a good one (measured within 0.02 deg of the truth)
     good = [f for f in fixes if f is not bad]
-    assert len(good) > 100 and all(f.accepted for f in good)
+    assert len(good) > 90 and all(f.accepted for f in good)  # measured 102
     assert max(np.linalg.norm(_attitude_error_A_deg(f.R_WA, truth_at[round(f.t_s, 6)])) for f in good) < 0.1
     # the outage: 2 s of frames (40 at 20 Hz) reach no vision, no fix is taken then, and the vision resumes after it
-    in_outage = [r for r in steps if r.frame is not None and 24.0 <= r.frame.t_s < 26.0]
+    in_outage = [r for r in steps if r.frame is not None and 21.5 <= r.frame.t_s < 23.5]
     assert len(in_outage) == round(2.0 / period_s) and not any(r.frame_measured for r in in_outage)
-    assert not any(24.0 <= f.t_s < 26.0 for f in fixes)
-    assert min(f.t_s for f in fixes if f.t_s >= 24.0) == pytest.approx(26.0, abs=period_s)  # measured 26.00 s
+    assert not any(21.5 <= f.t_s < 23.5 for f in fixes)
+    assert min(f.t_s for f in fixes if f.t_s >= 21.5) == pytest.approx(23.5, abs=period_s)  # measured 23.50 s
     # after the outage the attitude error stays small (<= 0.5 deg, the acceptance bound)
     assert e["attitude_error"]["fused"]["roll"]["max_deg"] <= 0.5
 
@@ -231,7 +239,7 @@ def test_the_navigator_reads_no_truth_but_its_sensor_models_and_the_evaluator_ju
     assert not hasattr(sim.navigator, "fixes") and not hasattr(sim.navigator, "dead_reckoning")
     delivered = [f for r in steps for f in r.vision_fixes]
     records = sim.evaluator.fixes
-    assert len(records) == len(delivered) == e["vision_fixes"] > 150
+    assert len(records) == len(delivered) == e["vision_fixes"] > 125  # measured 143
     for rec, fix in zip(records, delivered):
         assert rec.t_s == fix.t_s and rec.accepted == fix.accepted and rec.n_markers == fix.n_markers
         assert np.array_equal(rec.fix.R_WA, fix.R_WA) and np.array_equal(rec.vision_pos_W_m, fix.pos_W_m)

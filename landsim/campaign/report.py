@@ -55,7 +55,7 @@ from landsim.stats import chi2_quantile, wilson_interval
 __all__ = ["format_summary", "write_report"]
 
 #: Outcomes in the order the tables give them.
-OUTCOMES = ("landed", "crashed", "timeout", "out-of-bounds", "interrupted", "error", *NOT_FLOWN)
+OUTCOMES = ("landed", "go-around", "crashed", "timeout", "out-of-bounds", "interrupted", "error", *NOT_FLOWN)
 #: Estimation figures of the estimate loops: column -> short name.
 ESTIMATION = {
     **{f"est_fused_{a}_rms_deg": f"fused {a} RMS [deg]" for a in ("roll", "pitch", "yaw")},
@@ -487,11 +487,11 @@ def _md_header(s) -> list[str]:
 
 
 def _md_groups(s) -> list[str]:
-    header = ["group", "flown", "success", "rate (95 % CI)", "success (project)", "rate (95 % CI)", "crashed",
-              "timeout", "out-of-bounds", "error", "sink p50 [m/s]", "sink p95 [m/s]", "\\|along\\| p95 [m]",
+    header = ["group", "flown", "success", "rate (95 % CI)", "success (project)", "rate (95 % CI)", "go-around",
+              "crashed", "timeout", "out-of-bounds", "error", "sink p50 [m/s]", "sink p95 [m/s]", "\\|along\\| p95 [m]",
               "\\|across\\| p95 [m]"]
     rows = [[g["label"], g["flown"], g["success"]["count"], _rate_text(g["success"]), g["success_project"]["count"],
-             _rate_text(g["success_project"]), *(g["outcomes"].get(o, 0) for o in ("crashed", "timeout", "out-of-bounds", "error")),
+             _rate_text(g["success_project"]), *(g["outcomes"].get(o, 0) for o in ("go-around", "crashed", "timeout", "out-of-bounds", "error")),
              _num(g["sink_rate_mps"]["p50"]), _num(g["sink_rate_mps"]["p95"]), _num(g["abs_along_m"]["p95"], ".2f"),
              _num(g["abs_across_m"]["p95"], ".2f")] for g in _with_overall(s)]
     by = ", ".join(s["campaign"]["group_by"]) or "none"

@@ -21,6 +21,10 @@ baseline controller (:mod:`landsim.control.baseline`) and the Gymnasium env
       aileron  = k_phi (phi_c - phi) - k_p p
       throttle = I_v + k_v (V_c - V),                         I_v' = k_i_v (V_c - V)
 
+* :class:`EnergyControl` -- total energy control (TECS) of path and speed,
+  and :class:`WindEstimator` -- the wind as the aircraft measures it; with
+  :func:`isa_density_ratio`, the baseline's alone (the env does not use them).
+
 Conventions (landsim.world.dynamics.Controls): elevator + = nose down, aileron
 + = roll right, throttle < 0 = brakes. A change of :class:`AutopilotGains`'
 defaults changes what the env observes: bump
@@ -34,7 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["clip", "AutopilotGains", "GlidePathReference", "wheel_height_m", "InnerLoops"]
+__all__ = ["clip", "AutopilotGains", "GlidePathReference", "wheel_height_m", "InnerLoops", "EnergyControl",
+           "WindEstimator", "isa_density_ratio"]
 
 
 def clip(v: float, lo: float, hi: float) -> float:
@@ -88,6 +93,53 @@ class AutopilotGains:
     #: throttle to hold a 5 deg descent, and its change per degree of shallower path
     trim_throttle_5deg: float = 0.008
     trim_throttle_per_deg: float = 0.017
+    # ---- The baseline's approach speed and energy control (the env's
+    # observation and attitude action mode do not use these).
+    #: 1 g stall speed (equivalent airspeed) at ``reference_mass_kg``:
+    #: sqrt(2 m g / (rho_0 S C_L,max)) with S = 0.75 m^2 and C_L,max = 0.95 of aircraft/x8
+    stall_eas_mps: float = 9.6
+    reference_mass_kg: float = 4.114
+    #: the lowest approach speed, a multiple of the stall speed (1.3 V_S: the
+    #: classic approach margin, FAA AC 61-23C / the 14 CFR 23 reference speed)
+    v_ref_stall_factor: float = 1.3
+    #: speed additives: this share of the measured headwind plus this multiple of
+    #: the measured wind's 1-sigma gustiness (the FAA's "half the steady headwind
+    #: plus the full gust increment", with the gust increment as ~2 sigma), capped
+    headwind_additive: float = 0.5
+    gust_additive: float = 2.0
+    additive_max_mps: float = 6.0
+    #: wind estimate: low-pass time constant of the mean, and of its variance
+    wind_tau_s: float = 4.0
+    gust_tau_s: float = 15.0
+    # TECS: throttle on the total energy rate, pitch on the energy balance
+    k_vdot: float = 0.4  #: 1/s, commanded acceleration per m/s of speed error
+    vdot_max_mps2: float = 1.0
+    k_energy: float = 1.5  #: throttle per rad of total energy-rate error, x throttle per rad of path
+    k_i_energy: float = 0.4  #: 1/s
+    k_balance: float = 1.0  #: rad of pitch per rad of balance error
+    k_i_balance: float = 0.3  #: 1/s
+    vdot_tau_s: float = 0.5  #: s, low-pass of the inertial acceleration along the path
+    airspeed_tau_s: float = 1.0  #: s, complementary filter of the airspeed with that acceleration
+    # The baseline's flare: planned on the ground speed it meets
+    touchdown_sink_mps: float = 0.30  #: target sink at touchdown: final slope = this / ground speed
+    flare_time_s: float = 1.6  #: flare length = ground speed x this, within the two limits below
+    flare_length_min_m: float = 14.0
+    flare_length_max_m: float = 36.0
+    flare_sink_tau_s: float = 0.6  #: in the flare the sink is capped at touchdown sink + height / this
+    flare_pitch_min_rad: float = -0.0524  #: the lowest pitch command in the flare (-3 deg)
+    flare_retard_s: float = 1.5  #: s, the throttle comes back to idle over this in the flare (0: TECS keeps it)
+    # Stabilised approach: below the decision height (wheels) every criterion
+    # must hold until the flare, or the baseline goes around
+    decision_height_m: float = 10.0
+    stable_height_m: float = 3.0  #: |height - reference|
+    stable_lateral_m: float = 5.0  #: |centre-line offset|
+    stable_slow_mps: float = 2.0  #: airspeed at least the minimum (1.3 V_S) minus this
+    stable_fast_mps: float = 6.0  #: airspeed at most the command plus this
+    stable_sink_excess_mps: float = 2.5  #: sink at most the glide path's plus this
+    stable_bank_rad: float = math.radians(25.0)
+    float_limit_m: float = 10.0  #: in the flare, still airborne this far past the aim point ...
+    float_height_m: float = 0.5  #: ... and this high (wheels): a balked landing, go around
+    go_around_pitch_rad: float = math.radians(8.0)
 
 
 
@@ -154,3 +206,131 @@ class InnerLoops:
         e_v = v_c - v
         self.i_v = clip(self.i_v + g.k_i_v * e_v * dt, 0.0, 1.0)
         return clip(self.i_v + g.k_v * e_v, lowest, 1.0)
+
+
+def isa_density_ratio(altitude_m: float) -> float:
+    """sigma = rho / rho_0 of the ISA troposphere at ``altitude_m`` (geopotential, m):
+    ``(1 - 2.25577e-5 h)^4.25588`` (ICAO Doc 7488)."""
+    return (1.0 - 2.25577e-5 * min(max(altitude_m, -500.0), 11000.0)) ** 4.25588
+
+
+class WindEstimator:
+    """The horizontal wind as the aircraft can measure it: ground velocity
+    minus the air velocity along the heading, ``w = v_g - V (cos psi, sin psi)``
+    (sideslip and the flight-path angle neglected), low-passed to a mean; its
+    gustiness is the low-passed variance about that mean of the estimate
+    smoothed over :attr:`SMOOTH_TAU_S`.
+    Headwind is ``-w_x`` (W x points along the runway)."""
+
+    def __init__(self, *, tau_s: float, gust_tau_s: float):
+        self.tau_s, self.gust_tau_s = tau_s, gust_tau_s
+        self.mean = None
+        self.var = 0.0
+
+    #: s, smoothing of the raw estimate before its variance is taken: sensor
+    #: noise (airspeed, heading) is white at the control rate and averages out;
+    #: gusts, with correlation times of seconds, pass
+    SMOOTH_TAU_S = 0.5
+
+    def update(self, vel_W_mps, yaw_rad: float, airspeed_mps: float, dt: float) -> None:
+        raw = np.array([vel_W_mps[0] - airspeed_mps * math.cos(yaw_rad),
+                        vel_W_mps[1] - airspeed_mps * math.sin(yaw_rad)])
+        if self.mean is None:
+            self.mean = raw
+            self._smooth = raw
+            return
+        a = min(dt / self.tau_s, 1.0)
+        self.mean = self.mean + a * (raw - self.mean)
+        self._smooth = self._smooth + min(dt / self.SMOOTH_TAU_S, 1.0) * (raw - self._smooth)
+        d = self._smooth - self.mean
+        b = min(dt / self.gust_tau_s, 1.0)
+        self.var += b * (float(d @ d) - self.var)
+
+    @property
+    def headwind_mps(self) -> float:
+        return 0.0 if self.mean is None else -float(self.mean[0])
+
+    @property
+    def gust_sigma_mps(self) -> float:
+        return math.sqrt(max(self.var, 0.0))
+
+
+class EnergyControl:
+    """Total energy control (TECS, Lambregts 1983; the scheme of ArduPilot's and
+    PX4's fixed-wing controllers) of the path and the airspeed together.
+
+    In rates of specific energy divided by ``g V`` (radians)::
+
+        total    E = gamma + Vdot/g             (what the motor changes)
+        balance  B = w_h gamma - w_v Vdot/g     (what the elevator trades)
+        gamma = hdot / V,  gamma_c = hdot_c / V,  Vdot_c = clip(k_vdot (V_c - V))
+
+        throttle = T_trim(E_c) + k_T (E_c - E) + I_T,   I_T' = k_i_T (E_c - E)
+        theta_c  = alpha_trim(V) + gamma_c + k_B (B_c - B) + I_B,   I_B' = k_i_B (B_c - B)
+
+    with ``T_trim(E) = T_5 + t_gamma (E + 5 deg)`` from the trim table (throttle
+    ``T_5`` on a 5 deg descent, ``t_gamma`` per rad of path) and ``k_T =
+    k_energy t_gamma``. The weights are ``w_h = 2 - w_s, w_v = w_s``: ``w_s = 1``
+    shares the balance; ``w_s = 2`` gives the elevator to the speed alone (when
+    too slow: the motor alone then holds the path, the elevator never trades
+    speed for height near the stall).
+    """
+
+    def __init__(self, gains: AutopilotGains):
+        self.gains = gains
+        self.t_gamma = gains.trim_throttle_per_deg * 180.0 / math.pi
+        self.i_t = 0.0
+        self.i_b = 0.0
+        self.vdot = 0.0
+        self.v_f = 0.0
+        self._v_prev = None
+
+    def reset(self) -> None:
+        self.i_t = self.i_b = self.vdot = self.v_f = 0.0
+        self._v_prev = None
+
+    def update_speed(self, v_air: float, vel_W_mps, dt: float) -> float:
+        """Update the speed estimates from the airspeed and the ground velocity;
+        returns the filtered airspeed.
+
+        ``Vdot`` is the inertial acceleration along the path, the derivative of
+        the ground speed (low-passed over ``vdot_tau_s``): what the airframe's
+        energy actually does, where a differentiated airspeed would be mostly
+        gusts. The airspeed is complementary-filtered with it: ``V_f' = Vdot +
+        (V - V_f) / airspeed_tau_s``, so gusts faster than ``airspeed_tau_s``
+        do not drive the throttle and the elevator.
+        """
+        g = self.gains
+        speed = math.sqrt(float(vel_W_mps[0]) ** 2 + float(vel_W_mps[1]) ** 2 + float(vel_W_mps[2]) ** 2)
+        if self._v_prev is None or dt <= 0.0:
+            self.v_f = v_air
+        else:
+            a = min(dt / g.vdot_tau_s, 1.0)
+            self.vdot += a * ((speed - self._v_prev) / dt - self.vdot)
+            self.v_f += (self.vdot + (v_air - self.v_f) / g.airspeed_tau_s) * dt
+        self._v_prev = speed
+        return self.v_f
+
+    def step(self, *, hdot_c: float, hdot: float, v_c: float, v: float, alpha_trim: float, dt: float,
+             speed_weight: float = 1.0) -> tuple[float, float]:
+        """Pitch command (rad) and throttle in [0, 1]."""
+        g = self.gains
+        G = 9.80665
+        vv = max(v, 5.0)
+        gamma_c, gamma = hdot_c / vv, hdot / vv
+        vdot_c = clip(g.k_vdot * (v_c - v), -g.vdot_max_mps2, g.vdot_max_mps2)
+        e_c, e = gamma_c + vdot_c / G, gamma + self.vdot / G
+        w_v = clip(speed_weight, 0.0, 2.0)
+        w_h = 2.0 - w_v
+        b_c, b = w_h * gamma_c - w_v * vdot_c / G, w_h * gamma - w_v * self.vdot / G
+        t_trim = g.trim_throttle_5deg + self.t_gamma * (e_c + math.radians(5.0))
+        t_p = t_trim + g.k_energy * self.t_gamma * (e_c - e)
+        # integrate only while the output is not pressed against a stop the error pushes it to
+        de = e_c - e
+        out = t_p + self.i_t
+        if not ((out >= 1.0 and de > 0) or (out <= 0.0 and de < 0)):
+            self.i_t = clip(self.i_t + g.k_i_energy * self.t_gamma * de * dt, -0.5, 0.5)
+        throttle = clip(t_p + self.i_t, 0.0, 1.0)
+        self.i_b = clip(self.i_b + g.k_i_balance * (b_c - b) * dt, -0.25, 0.25)
+        theta_c = alpha_trim + gamma_c + g.k_balance * (b_c - b) + self.i_b
+        return theta_c, throttle
