@@ -10,6 +10,8 @@ that the env and the campaign machinery use one definition.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 from dataclasses import dataclass, fields
 from types import MappingProxyType
@@ -40,30 +42,71 @@ class Randomization:
 
     Every range ``(low, high)`` is drawn uniformly and ADDED to the scenario's
     value; ``(0, 0)`` leaves it unchanged. The default changes nothing;
-    :meth:`mild` is a documented mild set. Results are clipped to the
-    scenario schema's ranges (e.g. distance >= 50 m, airspeed 11..30 m/s).
+    :meth:`mild` is a documented mild set of approach and wind changes,
+    :meth:`airframe` a set of airframe and atmosphere changes for robustness
+    testing. Results are clipped to the scenario schema's ranges (e.g.
+    distance >= 50 m, airspeed 11..30 m/s, mass 3.4..5.0 kg).
 
-    =========================  ======  =================  ====================  ==========================
-    field                      unit    allowed range      mild()                changes
-    =========================  ======  =================  ====================  ==========================
-    distance_m                 m       -1000 .. 1000      -50 .. 50             [approach] distance_m
-    height_offset_m            m       -30 .. 30          -5 .. 5               [approach] height_offset_m
-    lateral_offset_m           m       -100 .. 100        -10 .. 10             [approach] lateral_offset_m
-    heading_error_deg          deg     -30 .. 30          -5 .. 5               [approach] heading_error_deg
-    airspeed_mps               m/s     -3 .. 6            -1 .. 1               [approach] airspeed_mps
-    wind_speed_mps             m/s     0 .. 12            0 .. 3                [wind] speed_mps
-    wind_from_deg              deg     -180 .. 180        -180 .. 180           [wind] from_deg (mod 360)
-    turbulence_probability     1       0 .. 1             0.25                  see below
-    turbulence_w20_mps         m/s     0 .. 10 (>0 used)  1 .. 3                see below
-    =========================  ======  =================  ====================  ==========================
+    ===========================  ======  =================  ==============  ==============  ===========================================
+    field                        unit    allowed range      mild()          airframe()      changes (all additive)
+    ===========================  ======  =================  ==============  ==============  ===========================================
+    distance_m                   m       -1000 .. 1000      -50 .. 50       0               [approach] distance_m
+    height_offset_m              m       -30 .. 30          -5 .. 5         0               [approach] height_offset_m
+    lateral_offset_m             m       -100 .. 100        -10 .. 10       0               [approach] lateral_offset_m
+    heading_error_deg            deg     -30 .. 30          -5 .. 5         0               [approach] heading_error_deg
+    airspeed_mps                 m/s     -3 .. 6            -1 .. 1         0               [approach] airspeed_mps
+    wind_speed_mps               m/s     0 .. 12            0 .. 3          0               [wind] speed_mps
+    wind_from_deg                deg     -180 .. 180        -180 .. 180     0               [wind] from_deg (mod 360)
+    turbulence_probability       1       0 .. 1             0.25            0               see below
+    turbulence_w20_mps           m/s     0 .. 10 (>0 used)  1 .. 3          0               see below
+    mass_kg                      kg      -1.6 .. 1.6        0               -0.5 .. 0.7     [airframe] mass_kg (3.6 .. 4.8 kg from 4.114)
+    cg_offset_m                  m       -0.04 .. 0.04      0               -0.01 .. 0.01   [airframe] cg_offset_m (+ forward)
+    lift_scale                   1       -0.6 .. 0.6        0               -0.1 .. 0.05    [airframe] lift_scale
+    drag_scale                   1       -1.5 .. 1.5        0               0.05 .. 0.3     [airframe] drag_scale
+    pitch_moment_offset          1       -0.1 .. 0.1        0               -0.01 .. 0.01   [airframe] pitch_moment_offset
+    motor_power_scale            1       -1 .. 1            0               -0.2 .. 0.1     [airframe] motor_power_scale
+    isa_temperature_deviation_k  K       -80 .. 80          0               -15 .. 25       [atmosphere] isa_temperature_deviation_k
+    ===========================  ======  =================  ==============  ==============  ===========================================
 
     Turbulence: with probability ``turbulence_probability`` an episode gets
     MIL-F-8785C turbulence (``[wind] turbulence = "milspec"``) with
     ``turbulence_w20_mps`` drawn from its range (an absolute value, not an
     offset); otherwise the scenario's own turbulence setting is kept.
 
-    Every reset draws the same number of values in the same order whatever
-    the ranges, so a seed gives the same episode for the same settings.
+    Why :meth:`airframe`'s ranges (the scenario schema's ``[airframe]`` and
+    ``[atmosphere]`` docs give the sources of the outer bounds): the loaded
+    mass from a battery or payload ~0.5 kg lighter to 0.7 kg heavier than
+    aircraft/x8's 4.114 kg (4.8 kg stays below the ~5 kg maximum take-off
+    weight of X8 build logs); the CG balanced to within 1 cm (2.8 % of the
+    chord, a quarter of the 11.5 % static margin); lift -10 .. +5 % (NTNU's
+    CFD lift of the X8 is 7 % below Gryte 2018's at 10 deg, its C_L_max 4 %
+    above the model's); drag +5 .. +30 % (the model has no drag for the
+    gear legs, wheels and camera gimbal landsim adds, so the real aircraft
+    has more, not less: at least a few per cent of the approach drag,
+    estimated; 30 % is about how far the CFD's L/D max of 17 and the
+    model's 11.9 lie apart); a C_m error of +-0.01 (+-2.5 deg of elevon
+    trim); motor power -20 .. +10 % (battery sag and the spread of motors
+    and ESCs, chosen); and days from 0 to 40 deg C at a sea-level field (ISA -15 ..
+    +25 K). Of these the operator knows the mass (the aircraft is weighed)
+    and the temperature (the OAT): a controller may read ``[airframe]
+    mass_kg`` and ``[atmosphere]`` from the scenario, never the CG error or
+    the model errors. The X8's idle glide is just
+    5 deg at 14 m/s, so an airframe that glides flatter (more lift, less
+    drag: drag_scale below ~0.9, or below ~1.0 with lift_scale 1.1) cannot
+    be trimmed on the built-in 5 deg approaches (it would need negative
+    thrust, a TrimError); airframe()'s ranges stay clear of that (none of
+    1,000 draws on each built-in scenario, with and without mild(), failed).
+
+    Draws: every reset draws the same 9 values from ``rng`` in the same
+    order whatever the ranges (distance, height, lateral, heading, airspeed,
+    wind speed, wind direction, turbulence switch, w20), so a seed gives the
+    same episode for the same settings. The 7 airframe and atmosphere values
+    are drawn, in the order of the table, from a second generator made from
+    ``rng``'s state (a SHA-256 of it) without drawing from ``rng`` itself:
+    ``rng`` advances exactly as it did before these fields existed, so an
+    env's later episodes (whose seeds it draws from the same ``np_random``)
+    and every existing configuration are unchanged, and switching the
+    airframe ranges on or off changes no other draw.
     """
 
     distance_m: tuple[float, float] = (0.0, 0.0)
@@ -75,6 +118,13 @@ class Randomization:
     wind_from_deg: tuple[float, float] = (0.0, 0.0)
     turbulence_probability: float = 0.0
     turbulence_w20_mps: tuple[float, float] = (0.0, 0.0)
+    mass_kg: tuple[float, float] = (0.0, 0.0)
+    cg_offset_m: tuple[float, float] = (0.0, 0.0)
+    lift_scale: tuple[float, float] = (0.0, 0.0)
+    drag_scale: tuple[float, float] = (0.0, 0.0)
+    pitch_moment_offset: tuple[float, float] = (0.0, 0.0)
+    motor_power_scale: tuple[float, float] = (0.0, 0.0)
+    isa_temperature_deviation_k: tuple[float, float] = (0.0, 0.0)
 
     _ALLOWED = MappingProxyType(
         {
@@ -86,6 +136,25 @@ class Randomization:
             "wind_speed_mps": (0.0, 12.0),
             "wind_from_deg": (-180.0, 180.0),
             "turbulence_w20_mps": (0.0, 10.0),
+            "mass_kg": (-1.6, 1.6),
+            "cg_offset_m": (-0.04, 0.04),
+            "lift_scale": (-0.6, 0.6),
+            "drag_scale": (-1.5, 1.5),
+            "pitch_moment_offset": (-0.1, 0.1),
+            "motor_power_scale": (-1.0, 1.0),
+            "isa_temperature_deviation_k": (-80.0, 80.0),
+        }
+    )
+    #: The airframe and atmosphere fields, in draw order: field -> (section, scenario key).
+    _AIRFRAME = MappingProxyType(
+        {
+            "mass_kg": ("airframe", "mass_kg"),
+            "cg_offset_m": ("airframe", "cg_offset_m"),
+            "lift_scale": ("airframe", "lift_scale"),
+            "drag_scale": ("airframe", "drag_scale"),
+            "pitch_moment_offset": ("airframe", "pitch_moment_offset"),
+            "motor_power_scale": ("airframe", "motor_power_scale"),
+            "isa_temperature_deviation_k": ("atmosphere", "isa_temperature_deviation_k"),
         }
     )
 
@@ -117,8 +186,25 @@ class Randomization:
             turbulence_w20_mps=(1.0, 3.0),
         )
 
+    @classmethod
+    def airframe(cls, base: "Randomization | None" = None) -> "Randomization":
+        """The airframe and atmosphere set of the table above, on top of
+        ``base``'s other ranges (default: none), e.g.
+        ``Randomization.airframe(Randomization.mild())``."""
+        return dataclasses.replace(
+            base if base is not None else cls(),
+            mass_kg=(-0.5, 0.7),
+            cg_offset_m=(-0.01, 0.01),
+            lift_scale=(-0.1, 0.05),
+            drag_scale=(0.05, 0.3),
+            pitch_moment_offset=(-0.01, 0.01),
+            motor_power_scale=(-0.2, 0.1),
+            isa_temperature_deviation_k=(-15.0, 25.0),
+        )
+
     def apply(self, scenario: Scenario, rng: np.random.Generator) -> Scenario:
-        """A copy of ``scenario`` with this episode's draws (always 9 draws from ``rng``)."""
+        """A copy of ``scenario`` with this episode's draws (always 9 draws
+        from ``rng``, and 7 from a generator made from its state: see above)."""
         u = lambda r: float(rng.uniform(r[0], r[1]))  # noqa: E731
         d_dist, d_h, d_y, d_psi, d_v = (
             u(self.distance_m), u(self.height_offset_m), u(self.lateral_offset_m), u(self.heading_error_deg), u(self.airspeed_mps)
@@ -139,7 +225,21 @@ class Randomization:
         if turb_on:
             wind_changes.update(turbulence="milspec", turbulence_w20_mps=w20)
         wind = _clipped(w, **wind_changes)
-        return dataclasses.replace(scenario, approach=approach, wind=wind)
+        side = _side_generator(rng)  # rng itself is not drawn from again
+        changes: dict[str, dict[str, float]] = {"airframe": {}, "atmosphere": {}}
+        for name, (section, key) in self._AIRFRAME.items():
+            d = float(side.uniform(*getattr(self, name)))
+            changes[section][key] = getattr(getattr(scenario, section), key) + d
+        airframe = _clipped(scenario.airframe, **changes["airframe"])
+        atmosphere = _clipped(scenario.atmosphere, **changes["atmosphere"])
+        return dataclasses.replace(scenario, approach=approach, wind=wind, airframe=airframe, atmosphere=atmosphere)
+
+
+def _side_generator(rng: np.random.Generator) -> np.random.Generator:
+    """A generator seeded from ``rng``'s state (a SHA-256 of it), leaving ``rng`` as it is."""
+    state = json.dumps(rng.bit_generator.state, sort_keys=True, default=lambda v: np.asarray(v).tolist())
+    digest = hashlib.sha256(state.encode()).digest()
+    return np.random.default_rng(np.random.SeedSequence(int.from_bytes(digest[:16], "little")))
 
 
 def _clipped(section, **changes):

@@ -44,6 +44,9 @@ __all__ = [
     "Sensors",
     "Limits",
     "Faults",
+    "Airframe",
+    "Atmosphere",
+    "NOMINAL_MASS_KG",
     "load_scenario",
     "builtin_scenarios",
     "schema_text",
@@ -149,6 +152,70 @@ class Faults:
     imu_gyro_bias_step_dps: float = _spec(0.3, "deg/s", "size of the gyro bias step, on each axis", -20.0, 20.0)
 
 
+#: The X8's take-off mass as aircraft/x8/x8.xml defines it, kg: Gryte 2018's
+#: 3.364 kg flying airframe (battery and avionics) + 0.40 kg camera + 0.35 kg gear.
+NOMINAL_MASS_KG = 4.114
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """The aircraft as loaded and as it really flies: mass and balance, and
+    errors of the aerodynamic and motor model (for robustness testing). The
+    defaults are aircraft/x8 exactly; the dynamics applies them before the trim.
+
+    What the operator knows and the autopilot may use: ``mass_kg`` (the
+    aircraft is weighed; and ``[atmosphere]``, the outside air temperature).
+    What a controller must not read: ``cg_offset_m`` (the aircraft is
+    balanced to its design CG; this is the error of that) and the model
+    errors ``lift_scale``, ``drag_scale``, ``pitch_moment_offset`` and
+    ``motor_power_scale``, which nobody knows.
+
+    Ranges. Mass: from about Gryte 2018's 3.364 kg flying X8 (no camera, no
+    gear) to the ~5 kg maximum take-off weight of X8 build logs
+    (au.tono.my/log/20130328-airframe-assembly.html). CG: the X8's static
+    margin is -C_m_alpha / C_L_alpha = 0.4629 / 4.0203 = 11.5 % of the 0.357 m
+    chord (the neutral point 4.1 cm behind the CG, Gryte's coefficients); +-2
+    cm (5.6 % MAC) keeps at least 5.9 % MAC of static margin aft and, forward,
+    the trim at 12 m/s within about -20 of the +-30 deg elevon travel. Lift
+    and drag: the two published data sets of this aircraft differ by this
+    much (aircraft/x8/x8.xml, AERODYNAMICS): NTNU's CFD lift at 10 deg is 7 %
+    below Gryte's, its C_L_max 4 % above the model's, its L/D max 17 against
+    the model's 11.9 (drag ~30 % apart); the bounds are wider, for stress
+    tests. The X8 glides at 5 deg at 14 m/s with the motor at idle, so less
+    drag (below ~0.9 x) or more lift makes the built-in 5 deg approaches
+    untrimmable (negative thrust needed: a TrimError). C_m offset: 0.01 is
+    2.5 deg of elevon trim (C_m_delta_e = -0.2292), the bounds +-0.05 (12.5
+    deg) a badly rigged wing (chosen, no source). Motor: chosen, not measured: 0.5 .. 1.5 of the model's 600 W
+    (a 4S pack sags from 16.8 V to ~14.8 V under load; the X8 build logs use
+    600-900 W motors, Engines/x8_motor.xml).
+    """
+
+    mass_kg: float = _spec(NOMINAL_MASS_KG, "kg", "take-off mass (the aircraft as weighed); the change from 4.114 kg is carried in the centre pod, centred on the CG: 3.4 ~ Gryte 2018's flying X8 without camera and gear, 5.0 ~ the X8's maximum take-off weight (build logs)", 3.4, 5.0)
+    cg_offset_m: float = _spec(0.0, "m", "CG shift along body x from aircraft/x8's CG (+ forward); +-2 cm = +-5.6 % MAC of the 11.5 % MAC static margin (Gryte 2018's C_m_alpha / C_L_alpha)", -0.02, 0.02)
+    lift_scale: float = _spec(1.0, "", "model error: multiplies C_L (every lift term, C_L_max too); NTNU's CFD and Gryte's C_L differ by ~7 %", 0.7, 1.3)
+    drag_scale: float = _spec(1.0, "", "model error: multiplies C_D (every drag term); NTNU's CFD L/D max 17 against the model's 11.9", 0.5, 2.0)
+    pitch_moment_offset: float = _spec(0.0, "", "model error: added to C_m (C_m_0 = 0.02275); 0.01 = 2.5 deg of elevon trim", -0.05, 0.05)
+    motor_power_scale: float = _spec(1.0, "", "model error: multiplies the motor's power and torque limit (600 W, 1.0 N m), e.g. battery sag", 0.5, 1.5)
+
+
+@dataclass(frozen=True)
+class Atmosphere:
+    """The day's air: JSBSim's standard atmosphere (ISA, ICAO Doc 7488) with
+    the temperature deviation dT added at every altitude. The sea-level
+    pressure stays ISA's and the pressure falls with height through the
+    warmer (or colder) air, so the density ratio at a field of elevation h
+    is sigma = (1 - L h / (T0 + dT))^5.25588 * T0 / (T0 + dT - L h), with
+    T0 = 288.15 K and L = 0.0065 K/m (at dT = 0 ISA's (1 - L h / T0)^4.25588).
+    At a sea-level field the density falls by the ideal-gas ratio
+    T0 / (T0 + dT) (0.935 for +20 K); at a 1500 m field by less (to 0.944
+    of ISA's density there for +20 K), the warmer column below keeping the
+    pressure up.
+    Bounds +-40 K: -25 .. +55 deg C at a sea-level field, past the coldest
+    and hottest days flown (chosen, no source)."""
+
+    isa_temperature_deviation_k: float = _spec(0.0, "K", "outside air temperature minus ISA's at the same altitude (ISA: 15 deg C at sea level, -6.5 K/km; the sea-level pressure stays ISA's); +20 K lowers the density at a sea-level field by 6.5 %", -40.0, 40.0)
+
+
 _SECTIONS: dict[str, type] = {
     "runway": Runway,
     "approach": Approach,
@@ -156,6 +223,8 @@ _SECTIONS: dict[str, type] = {
     "sensors": Sensors,
     "limits": Limits,
     "faults": Faults,
+    "airframe": Airframe,
+    "atmosphere": Atmosphere,
 }
 
 
@@ -172,6 +241,8 @@ class Scenario:
     sensors: Sensors
     limits: Limits
     faults: Faults = Faults()
+    airframe: Airframe = Airframe()
+    atmosphere: Atmosphere = Atmosphere()
     source: str = ""  #: file the scenario was read from
 
     @property

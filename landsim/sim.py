@@ -222,7 +222,8 @@ class Simulation:
         wind0 = self._wind_at(0.0)
         if self._dryden is not None:
             wind0 = wind0 + self._dryden.wind_W(-float(ic.pos_W_m[2]))
-        truth = self.dynamics.reset(ic, wind_W_mps=wind0, turbulence=self._turbulence, trim=True)
+        truth = self.dynamics.reset(ic, wind_W_mps=wind0, turbulence=self._turbulence, trim=True,
+                                    airframe=sc.airframe, atmosphere=sc.atmosphere)
         self.trim = self.dynamics.trim_controls()
         self.log = np.full((self._steps_limit // self.steps_per_control + 2, len(LOG_COLUMNS)), np.nan)
         self._n = 0

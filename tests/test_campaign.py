@@ -10,6 +10,7 @@ the truth: about 0.1 s per episode) in spawned worker processes.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -460,3 +461,48 @@ def test_randomization_is_drawn_from_the_episode_and_kept_flyable(tmp_path):
     assert abs(a.approach.height_offset_m - doc["approach"]["height_offset_m"]) <= 5.0
     with pytest.raises(CampaignSpecError, match="randomization"):
         load_spec(_write(tmp_path, SMALL + "\n[randomization]\nairspeed_mps = [-9.0, 0.5]\n", "bad.toml"))
+
+
+def test_an_airframe_envelope_flies_and_its_rows_carry_the_drawn_values(tmp_path):
+    """[envelope] over [airframe] and [atmosphere] keys, and the new
+    Randomization fields in [randomization], on the truth loop."""
+    from landsim.campaign.episode import build_scenario
+    from landsim.scenario import load_scenario
+
+    text = textwrap.dedent("""\
+        name = "airframe"
+        seed = 3
+        episodes = 4
+
+        [envelope]
+        "airframe.mass_kg" = [3.8, 4.6]
+        "airframe.drag_scale" = [1.0, 1.25]
+        "atmosphere.isa_temperature_deviation_k" = [-10.0, 20.0]
+
+        [randomization]
+        lift_scale = [-0.05, 0.05]
+        cg_offset_m = [-0.005, 0.005]
+
+        [run]
+        loop = "truth"
+        """)
+    spec = load_spec(_write(tmp_path, text))
+    assert spec.randomization.lift_scale == (-0.05, 0.05)
+    table = run_campaign(spec, tmp_path / "out", workers=2, progress=False, report=False).table
+    rows = table.to_pylist()
+    assert len(rows) == 4 and all(r["flown"] for r in rows), [r["reason"] for r in rows]
+    for episode, row in zip(spec.episodes(), rows, strict=True):
+        for key, value in episode.params.items():
+            assert row[f"p.{key}"] == value
+        assert 3.8 <= row["p.airframe.mass_kg"] <= 4.6 and -10.0 <= row["p.atmosphere.isa_temperature_deviation_k"] <= 20.0
+        case = _write(tmp_path / "cases", row["scenario_toml"], f"case{row['index']}.toml")
+        flown = load_scenario(case)  # the case file holds the envelope values and the draws
+        assert flown.airframe.mass_kg == row["p.airframe.mass_kg"]
+        assert flown.airframe.drag_scale == row["p.airframe.drag_scale"]
+        assert flown.atmosphere.isa_temperature_deviation_k == row["p.atmosphere.isa_temperature_deviation_k"]
+        assert 0.0 < abs(flown.airframe.lift_scale - 1.0) <= 0.05 and abs(flown.airframe.cg_offset_m) <= 0.005
+        assert dataclasses.asdict(flown.airframe) == dataclasses.asdict(build_scenario(spec, episode).airframe)
+    assert len({r["p.airframe.mass_kg"] for r in rows}) == 4
+    # an airframe value outside the schema's range is refused naming the key and the range
+    with pytest.raises(CampaignSpecError, match=r'"airframe.mass_kg".*between 3.4 and 5.0'):
+        load_spec(_write(tmp_path, text.replace("[3.8, 4.6]", "[3.0, 4.6]"), "bad.toml"))

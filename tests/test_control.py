@@ -96,3 +96,34 @@ def test_env_reference_is_the_baselines():
     ap.reset(sc)
     for x in (-400.0, -50.0, -10.0, 0.0):
         assert iface.height_reference(x) == ap.height_reference(x)
+
+
+def test_baseline_minimum_speed_follows_the_weighed_mass_and_the_days_air():
+    # 1.3 V_S, V_S = 9.6 m/s EAS at 4.114 kg: at a sea-level field on an ISA day 12.48 m/s;
+    # x sqrt(5.0 / 4.114) for a 5 kg aircraft; / sqrt(288.15 / 308.15) at ISA + 20 K;
+    # / sqrt(sigma(2000 m)) = / sqrt(0.821625) at a 2,000 m field. The model errors change nothing.
+    import dataclasses
+    import math
+
+    from landsim.control.baseline import BaselineAutopilot
+    from landsim.scenario import load_scenario
+
+    base = load_scenario("nominal")
+
+    def v_min(**changes):
+        sc = dataclasses.replace(
+            base,
+            airframe=dataclasses.replace(base.airframe, **changes.get("airframe", {})),
+            atmosphere=dataclasses.replace(base.atmosphere, **changes.get("atmosphere", {})),
+            runway=dataclasses.replace(base.runway, **changes.get("runway", {})),
+        )
+        ap = BaselineAutopilot()
+        ap.reset(sc)
+        return ap.v_min_mps
+
+    v0 = v_min()
+    assert v0 == pytest.approx(1.3 * 9.6)
+    assert v_min(airframe={"mass_kg": 5.0}) == pytest.approx(v0 * math.sqrt(5.0 / 4.114))
+    assert v_min(atmosphere={"isa_temperature_deviation_k": 20.0}) == pytest.approx(v0 * math.sqrt(308.15 / 288.15))
+    assert v_min(runway={"elevation_m": 2000.0}) == pytest.approx(v0 / math.sqrt(0.821625), rel=1e-5)
+    assert v_min(airframe={"lift_scale": 0.8, "drag_scale": 1.3, "cg_offset_m": 0.01}) == v0

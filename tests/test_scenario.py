@@ -46,6 +46,12 @@ def test_user_file_works_like_a_builtin(tmp_path):
         ("[runwya]\nlength_m = 100.0\n", ["runwya", "runway"]),  # unknown section
         ("wind = 3\n", ["[wind]", "table"]),
         ("[wind\n", ["not valid TOML"]),
+        ("[airframe]\nmass_kg = 6.0\n", ["[airframe] mass_kg", "between 3.4 and 5.0 kg"]),  # above the X8's MTOW
+        ("[airframe]\ncg_offset_m = -0.05\n", ["[airframe] cg_offset_m", "between -0.02 and 0.02 m"]),
+        ("[airframe]\nlift_scale = 0.5\n", ["[airframe] lift_scale", "between 0.7 and 1.3"]),
+        ("[airframe]\nmotor_power = 1.0\n", ["motor_power", "motor_power_scale"]),  # unknown key, suggested
+        ("[atmosphere]\nisa_temperature_deviation_k = 45.0\n",
+         ["[atmosphere] isa_temperature_deviation_k", "between -40.0 and 40.0 K"]),
     ],
 )
 def test_bad_files_name_the_field_and_the_fix(tmp_path, text, must_name):

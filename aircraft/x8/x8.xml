@@ -114,6 +114,18 @@
     Total 4.114 kg (landsim wants 4-10 kg). JSBSim adds the point masses'
       parallel-axis terms to the inertia; the resulting totals are listed in
       aircraft/README.md.
+    Loading (landsim, scenario [airframe] mass_kg and cg_offset_m): two more
+      point masses, load-fore and load-aft, in the centre pod 0.10 m before
+      and behind the CG on the thrust line, both 0 kg here, so this file's
+      aircraft is the one described above. landsim's dynamics writes their
+      weights (inertia/pointmass-weight-lbs[4] and [5]) before the trim: the
+      change of mass dm = mass_kg - 4.114 kg is split evenly between them
+      and M dx / 0.20 m is moved from one to the other, 0.20 m apart (M the
+      new total, dx the CG shift, + forward), so the CG moves by dx. The
+      inertia gains their parallel-axis terms: dm (0.10 m)^2 for a change of
+      mass (+0.007 kg m2 in Iyy at 4.8 kg), -M dx^2 for a shift (-0.0016
+      kg m2 at 2 cm). A weight may be negative: a load lighter than the
+      nominal one (a smaller battery) or load moved away from that station.
   -->
   <mass_balance negated_crossproduct_inertia="true">
     <ixx unit="KG*M2"> 0.340 </ixx>
@@ -158,6 +170,22 @@
         <x> 0.52 </x>
         <y> 0.32 </y>
         <z> -0.15 </z>
+      </location>
+    </pointmass>
+    <pointmass name="load-fore">
+      <weight unit="KG"> 0.0 </weight>
+      <location unit="M">
+        <x> 0.30 </x>
+        <y> 0.0 </y>
+        <z> 0.0 </z>
+      </location>
+    </pointmass>
+    <pointmass name="load-aft">
+      <weight unit="KG"> 0.0 </weight>
+      <location unit="M">
+        <x> 0.50 </x>
+        <y> 0.0 </y>
+        <z> 0.0 </z>
       </location>
     </pointmass>
   </mass_balance>
@@ -335,7 +363,9 @@
     constant-torque (current-limited) region a real brushless motor + ESC has
     below ~5700 RPM; above it the motor is power-limited (600 W) as before.
     The limit uses the propeller RPM of the previous time step.
-    fcs/throttle-pos-norm[0] is the power fraction actually delivered.
+    fcs/throttle-pos-norm[0] is the power fraction actually delivered
+    (times fcs/motor-power-scale, 1 unless a scenario's [airframe]
+    motor_power_scale says otherwise; see the Throttle channel).
     From rest, full throttle reaches ~4400 RPM in 0.5 s; static thrust at
     full throttle ~28 N (2.8 kgf, thrust/weight 0.69).
   -->
@@ -386,6 +416,9 @@
     the channels run, so steering lags the rudder command by one time step.
   -->
   <flight_control name="x8-fcs">
+
+    <!-- landsim model-error input (see the Throttle channel): 1.0 = the motor of Engines/x8_motor.xml -->
+    <property value="1.0"> fcs/motor-power-scale </property>
 
     <channel name="Pitch">
       <summer name="fcs/pitch-cmd-sum-norm">
@@ -487,12 +520,24 @@
           </max>
         </function>
       </fcs_function>
+      <!-- landsim model-error input fcs/motor-power-scale (scenario
+           [airframe] motor_power_scale, written by landsim's dynamics before
+           the trim; declared at the top of this block): multiplies the
+           delivered power fraction, so the motor's 600 W and its torque limit
+           scale together (a weaker or stronger power train: battery, motor,
+           ESC). fcs/throttle-pos-norm[0] is then the fraction of the nominal
+           600 W (up to the scale, above 1 for a scale above 1); JSBSim's
+           electric engine delivers 600 W times it. At 1.0 the product is the
+           min() itself, to the last bit. -->
       <fcs_function name="fcs/throttle-motor-norm">
         <function>
-          <min>
-            <property> fcs/throttle-clipped-norm </property>
-            <property> fcs/motor-torque-limit-norm </property>
-          </min>
+          <product>
+            <min>
+              <property> fcs/throttle-clipped-norm </property>
+              <property> fcs/motor-torque-limit-norm </property>
+            </min>
+            <property> fcs/motor-power-scale </property>
+          </product>
         </function>
         <output> fcs/throttle-pos-norm[0] </output>
       </fcs_function>
@@ -551,6 +596,24 @@
   -->
   <aerodynamics>
 
+    <!-- landsim addition, model-error inputs (scenario [airframe] lift_scale,
+         drag_scale, pitch_moment_offset; landsim's dynamics writes them before
+         the trim). Declared here so that JSBSim creates them with these values,
+         which leave the published model unchanged:
+           aero/lift-scale           multiplies every lift term (C_L_alpha with
+                                     the stall table, C_L_q, C_L_delta_e), so
+                                     C_L_max and the lift slope scale together;
+           aero/drag-scale           multiplies every drag term (the polar, the
+                                     post-stall increment, C_D_beta, C_D_delta_e);
+           aero/pitch-moment-offset  is added to C_m (function Cm_offset, the
+                                     last term of the PITCH axis), like an error
+                                     in C_m_0 or in the elevon rigging.
+         A value multiplied by 1.0 or increased by 0.0 is unchanged to the last
+         bit, so with these defaults the aircraft flies exactly as before. -->
+    <property value="1.0"> aero/lift-scale </property>
+    <property value="1.0"> aero/drag-scale </property>
+    <property value="0.0"> aero/pitch-moment-offset </property>
+
     <!-- landsim addition, large sideslip: Gryte's lateral terms are linear in
          beta, fitted at small sideslip. On the ground in a crosswind the
          sideslip reaches 60-90 deg as the aircraft slows, where the linear
@@ -604,7 +667,7 @@
 
     <axis name="LIFT">
       <function name="aero/force/CL_alpha">
-        <description>Lift due to alpha: Gryte line C_L_0 + C_L_alpha alpha (0.08674 + 4.0203 alpha) for -8..10 deg, landsim stall model outside</description>
+        <description>Lift due to alpha: Gryte line C_L_0 + C_L_alpha alpha (0.08674 + 4.0203 alpha) for -8..10 deg, landsim stall model outside, times aero/lift-scale</description>
         <product>
           <property>aero/qbar-chord-psf</property>
           <property>metrics/Sw-sqft</property>
@@ -642,32 +705,35 @@
                90.0   0.000
             </tableData>
           </table>
+          <property>aero/lift-scale</property>
         </product>
       </function>
       <function name="aero/force/CL_q">
-        <description>Lift due to pitch rate: C_L_q = 3.87 (Gryte)</description>
+        <description>Lift due to pitch rate: C_L_q = 3.87 (Gryte), times aero/lift-scale</description>
         <product>
           <property>aero/qbar-chord-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>aero/ci2vel</property>
           <property>velocities/q-aero-rad_sec</property>
           <value>3.87</value>
+          <property>aero/lift-scale</property>
         </product>
       </function>
       <function name="aero/force/CL_de">
-        <description>Lift due to virtual elevator: C_L_delta_e = 0.2781 (Gryte)</description>
+        <description>Lift due to virtual elevator: C_L_delta_e = 0.2781 (Gryte), times aero/lift-scale</description>
         <product>
           <property>aero/qbar-chord-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>fcs/elevator-pos-rad</property>
           <value>0.2781</value>
+          <property>aero/lift-scale</property>
         </product>
       </function>
     </axis>
 
     <axis name="DRAG">
       <function name="aero/force/CD_alpha">
-        <description>Drag polar C_D_0 + C_D_a1 a + C_D_a2 a^2 = 0.0197 + 0.07909 a + 1.05547 a^2 (Gryte), alpha clamped to +-15 deg (0.2618 rad)</description>
+        <description>Drag polar C_D_0 + C_D_a1 a + C_D_a2 a^2 = 0.0197 + 0.07909 a + 1.05547 a^2 (Gryte), alpha clamped to +-15 deg (0.2618 rad), times aero/drag-scale</description>
         <product>
           <property>aero/qbar-chord-psf</property>
           <property>metrics/Sw-sqft</property>
@@ -697,10 +763,11 @@
               </pow>
             </product>
           </sum>
+          <property>aero/drag-scale</property>
         </product>
       </function>
       <function name="aero/force/CD_stall">
-        <description>landsim post-stall drag increment (zero inside -12..14 deg), up to flat-plate drag</description>
+        <description>landsim post-stall drag increment (zero inside -12..14 deg), up to flat-plate drag, times aero/drag-scale</description>
         <product>
           <property>aero/qbar-chord-psf</property>
           <property>metrics/Sw-sqft</property>
@@ -729,10 +796,11 @@
                90.0   1.180
             </tableData>
           </table>
+          <property>aero/drag-scale</property>
         </product>
       </function>
       <function name="aero/force/CD_beta">
-        <description>Drag due to sideslip: C_D_beta1 b + C_D_beta2 b^2 = -0.005843 b + 0.14781 b^2 (Gryte)</description>
+        <description>Drag due to sideslip: C_D_beta1 b + C_D_beta2 b^2 = -0.005843 b + 0.14781 b^2 (Gryte), times aero/drag-scale</description>
         <product>
           <property>aero/qbar-chord-psf</property>
           <property>metrics/Sw-sqft</property>
@@ -749,10 +817,11 @@
               </pow>
             </product>
           </sum>
+          <property>aero/drag-scale</property>
         </product>
       </function>
       <function name="aero/force/CD_de">
-        <description>Drag due to virtual elevator: C_D_delta_e de^2 = 0.06335 de^2 (Gryte value, de^2 as in the companion simulator)</description>
+        <description>Drag due to virtual elevator: C_D_delta_e de^2 = 0.06335 de^2 (Gryte value, de^2 as in the companion simulator), times aero/drag-scale</description>
         <product>
           <property>aero/qbar-chord-psf</property>
           <property>metrics/Sw-sqft</property>
@@ -761,6 +830,7 @@
             <property>fcs/elevator-pos-rad</property>
             <value>2.0</value>
           </pow>
+          <property>aero/drag-scale</property>
         </product>
       </function>
     </axis>
@@ -890,6 +960,15 @@
           <property>metrics/cbarw-ft</property>
           <property>fcs/elevator-pos-rad</property>
           <value>-0.2292</value>
+        </product>
+      </function>
+      <function name="aero/moment/Cm_offset">
+        <description>landsim model-error input: aero/pitch-moment-offset added to C_m (0 = the published model)</description>
+        <product>
+          <property>aero/qbar-chord-psf</property>
+          <property>metrics/Sw-sqft</property>
+          <property>metrics/cbarw-ft</property>
+          <property>aero/pitch-moment-offset</property>
         </product>
       </function>
     </axis>

@@ -9,7 +9,8 @@ only what the aircraft knows: its navigation state, airspeed, the runway's
 position, elevation and size, and its own airframe data (stall speed, trim
 tables). Outer to inner loops (gains in :class:`AutopilotGains`)::
 
-    speed:     V_min = 1.3 V_S,EAS / sqrt(sigma(field elevation))        (ISA density ratio sigma)
+    speed:     V_min = 1.3 V_S,EAS sqrt(m / 4.114 kg) / sqrt(sigma)   (sigma: density ratio at the
+               field's elevation and the day's temperature; the mass is weighed)
                V_c   = max(V_ref, V_min) + min(0.5 max(headwind, 0) + 2 sigma_gust, 6 m/s)
                headwind and sigma_gust from the measured wind w = v_ground - V (cos psi, sin psi)
                (low-passed over 4 s; its variance over 15 s); frozen at the flare
@@ -104,11 +105,17 @@ class BaselineAutopilot:
         self._scenario = scenario
         self._v_ref = scenario.approach.airspeed_mps
         self.loops.reset(airspeed_mps=self._v_ref, glide_path_deg=scenario.approach.glide_path_deg)
-        # The lowest approach speed, as true airspeed at the field (ISA density
-        # at its elevation: what the aircraft's air-data computer would use).
-        self._sqrt_sigma = math.sqrt(isa_density_ratio(scenario.runway.elevation_m))
-        self._v_min = g.v_ref_stall_factor * g.stall_eas_mps / self._sqrt_sigma
-        self._v_base = max(self._v_ref, self._v_min)
+        # The lowest approach speed, as true airspeed at the field: the stall
+        # speed scales with the square root of the mass (the aircraft is
+        # weighed), the density is the field's at the day's temperature (what
+        # an air-data computer with an outside-air-temperature probe knows).
+        # The airframe's model errors (lift, drag, C_m, motor, CG) are unknown to it.
+        self._sqrt_sigma = math.sqrt(isa_density_ratio(scenario.runway.elevation_m,
+                                                       scenario.atmosphere.isa_temperature_deviation_k))
+        self._mass_ratio = scenario.airframe.mass_kg / g.reference_mass_kg
+        #: the lowest approach speed (true airspeed), m/s
+        self.v_min_mps = g.v_ref_stall_factor * g.stall_eas_mps * math.sqrt(self._mass_ratio) / self._sqrt_sigma
+        self._v_base = max(self._v_ref, self.v_min_mps)
         self._v_c = self._v_base
         self.energy.reset()
         self.wind = WindEstimator(tau_s=g.wind_tau_s, gust_tau_s=g.gust_tau_s)
@@ -175,7 +182,7 @@ class BaselineAutopilot:
         climb_c = gs * slope + clip(k_h * (h_ref - h_wheels), -2.0, 2.0)
         if flaring:  # never dive at the runway: the sink is capped, shrinking with height
             climb_c = max(climb_c, -(g.touchdown_sink_mps + max(h_wheels, 0.0) / g.flare_sink_tau_s))
-        eas = v * self._sqrt_sigma
+        eas = v * self._sqrt_sigma / math.sqrt(self._mass_ratio)  # the trim table's (4.11 kg) equivalent
         alpha_trim = math.radians(float(np.interp(eas, g.trim_airspeed_mps, g.trim_alpha_deg)))
         if flaring:
             # path only on the elevator; the throttle comes back to idle
@@ -189,7 +196,7 @@ class BaselineAutopilot:
             else:
                 throttle = t_tecs
         else:
-            slow = v < self._v_min - 0.5
+            slow = v < self.v_min_mps - 0.5
             theta_c, throttle = self.energy.step(hdot_c=climb_c, hdot=-vz, v_c=self._v_c, v=v,
                                                  alpha_trim=alpha_trim, dt=dt, speed_weight=2.0 if slow else 1.0)
         theta_c = clip(theta_c, g.flare_pitch_min_rad if flaring else math.radians(-15), math.radians(15))
@@ -228,8 +235,8 @@ class BaselineAutopilot:
             return f"{h_wheels - h_ref:+.1f} m off the glide path at {h_wheels:.1f} m"
         if abs(y) > g.stable_lateral_m:
             return f"{y:+.1f} m off the centre line at {h_wheels:.1f} m"
-        if v < self._v_min - g.stable_slow_mps:
-            return f"airspeed {v:.1f} m/s below the {self._v_min:.1f} m/s minimum at {h_wheels:.1f} m"
+        if v < self.v_min_mps - g.stable_slow_mps:
+            return f"airspeed {v:.1f} m/s below the {self.v_min_mps:.1f} m/s minimum at {h_wheels:.1f} m"
         if v > self._v_c + g.stable_fast_mps:
             return f"airspeed {v:.1f} m/s against {self._v_c:.1f} m/s commanded at {h_wheels:.1f} m"
         if sink > gs * self.height_reference.tan_gp + g.stable_sink_excess_mps:

@@ -208,10 +208,20 @@ class InnerLoops:
         return clip(self.i_v + g.k_v * e_v, lowest, 1.0)
 
 
-def isa_density_ratio(altitude_m: float) -> float:
-    """sigma = rho / rho_0 of the ISA troposphere at ``altitude_m`` (geopotential, m):
-    ``(1 - 2.25577e-5 h)^4.25588`` (ICAO Doc 7488)."""
-    return (1.0 - 2.25577e-5 * min(max(altitude_m, -500.0), 11000.0)) ** 4.25588
+def isa_density_ratio(altitude_m: float, temperature_deviation_k: float = 0.0) -> float:
+    """sigma = rho / rho_0 at ``altitude_m`` (geopotential, m) in the ISA
+    troposphere (ICAO Doc 7488), ``(1 - 2.25577e-5 h)^4.25588``; with the
+    temperature ``temperature_deviation_k`` off ISA at every altitude (the
+    sea-level pressure ISA's, as landsim.scenario.Atmosphere defines it), times
+    ``((1 - L h / (T0 + dT)) / (1 - L h / T0))^5.25588 (T0 - L h) / (T0 + dT - L h)``
+    (exactly 1 at dT = 0)."""
+    h = min(max(altitude_m, -500.0), 11000.0)
+    sigma = (1.0 - 2.25577e-5 * h) ** 4.25588
+    dT = float(temperature_deviation_k)
+    if dT != 0.0:
+        T0, L = 288.15, 0.0065
+        sigma *= ((1.0 - L * h / (T0 + dT)) / (1.0 - L * h / T0)) ** 5.25588 * (T0 - L * h) / (T0 + dT - L * h)
+    return sigma
 
 
 class WindEstimator:

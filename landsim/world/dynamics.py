@@ -13,11 +13,21 @@ longitude with the local radii of curvature, then turned by the runway
 heading) and z is minus the height above the terrain, so the ground is z = 0
 everywhere. Over an approach of a few hundred metres this differs from a
 tangent plane by centimetres in height and far less in x, y.
+
+Airframe and atmosphere (a scenario's ``[airframe]`` and ``[atmosphere]``,
+applied by :meth:`Dynamics.reset` before the trim): the mass and CG through
+the aircraft's two loading point masses (``load-fore``, ``load-aft`` in
+aircraft/x8/x8.xml), the model errors through properties the XML declares
+(``aero/lift-scale``, ``aero/drag-scale``, ``aero/pitch-moment-offset``,
+``fcs/motor-power-scale``), the temperature through JSBSim's
+``atmosphere/delta-T`` (in Rankine). The defaults write the XML's own values,
+so the default aircraft flies as if none of this existed, to the last bit.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import sys
@@ -30,6 +40,7 @@ import numpy as np
 
 from landsim.clock import PHYSICS_DT_S
 from landsim.paths import aircraft_dir
+from landsim.scenario import NOMINAL_MASS_KG, Airframe, Atmosphere
 from landsim.world.geodesy import (
     ORIGIN_LAT_RAD,
     ORIGIN_LON_RAD,
@@ -55,12 +66,23 @@ __all__ = [
     "FT",
     "SLUG",
     "LBF",
+    "LB",
+    "IN",
+    "RANKINE_PER_K",
+    "LOAD_POINT_MASSES",
 ]
 
 
 FT = 0.3048  # m per ft
 SLUG = 14.59390294  # kg per slug
 LBF = 4.4482216152605  # N per lbf
+LB = 0.45359237  # kg per lb (JSBSim's point-mass "weights" are pounds of mass)
+IN = 0.0254  # m per inch
+RANKINE_PER_K = 1.8  # a temperature difference of 1 K is 1.8 degrees Rankine
+
+#: The loading point masses of the aircraft XML (aircraft/x8/x8.xml, MASS AND
+#: BALANCE): the mass and CG changes of ``[airframe]`` are written into them.
+LOAD_POINT_MASSES = ("load-fore", "load-aft")
 
 
 class TrimError(ValueError):
@@ -114,6 +136,9 @@ PROPS: dict[str, Prop] = {
         Prop("forces/fby-total-lbs", "lbf", "total non-gravity force, body y", LBF),
         Prop("forces/fbz-total-lbs", "lbf", "total non-gravity force, body z", LBF),
         Prop("inertia/mass-slugs", "slug", "total mass", SLUG),
+        Prop("inertia/cg-x-in", "in", "CG, structural x (aft from the nose tip)", IN),
+        Prop("metrics/aero-rp-x-in", "in", "aerodynamic reference point, structural x (aircraft/x8: the nominal CG)", IN),
+        Prop("atmosphere/rho-slugs_ft3", "slug/ft^3", "air density at the aircraft", SLUG / FT**3),
         Prop("atmosphere/total-wind-north-fps", "ft/s", "wind incl. turbulence, north", FT),
         Prop("atmosphere/total-wind-east-fps", "ft/s", "wind incl. turbulence, east", FT),
         Prop("atmosphere/total-wind-down-fps", "ft/s", "wind incl. turbulence, down", FT),
@@ -157,6 +182,16 @@ PROPS: dict[str, Prop] = {
         Prop("velocities/v-fps", "ft/s", "body-y velocity relative to the air", FT),
         Prop("velocities/w-fps", "ft/s", "body-z velocity relative to the air", FT),
         Prop("simulation/do_simple_trim", "1", "run JSBSim's trim (0 = longitudinal, 1 = full)"),
+        # --- airframe and atmosphere, set at reset (Dynamics._apply_airframe)
+        Prop("inertia/pointmass-weight-lbs[4]", "lb", "loading point mass load-fore (aircraft/x8: 0 kg nominal)", LB),
+        Prop("inertia/pointmass-weight-lbs[5]", "lb", "loading point mass load-aft (aircraft/x8: 0 kg nominal)", LB),
+        Prop("inertia/pointmass-location-X-inches[4]", "in", "load-fore, structural x", IN),
+        Prop("inertia/pointmass-location-X-inches[5]", "in", "load-aft, structural x", IN),
+        Prop("aero/lift-scale", "1", "model error: multiplies every lift term (aircraft/x8 declares it, 1)"),
+        Prop("aero/drag-scale", "1", "model error: multiplies every drag term (aircraft/x8 declares it, 1)"),
+        Prop("aero/pitch-moment-offset", "1", "model error: added to C_m (aircraft/x8 declares it, 0)"),
+        Prop("fcs/motor-power-scale", "1", "model error: multiplies the motor's delivered power (aircraft/x8 declares it, 1)"),
+        Prop("atmosphere/delta-T", "R", "temperature deviation from the standard atmosphere (Rankine)", 1.0 / RANKINE_PER_K),
         # --- integrators, set at load (INTEGRATORS)
         Prop("simulation/integrator/rate/rotational", "1", "integrator of the body rates from the angular accelerations"),
         Prop("simulation/integrator/rate/translational", "1", "integrator of the velocity from the accelerations"),
@@ -386,6 +421,15 @@ class Dynamics:
         self._wind_nodes = [
             pm.get_node(n, False) for n in ("atmosphere/wind-north-fps", "atmosphere/wind-east-fps", "atmosphere/wind-down-fps")
         ]
+        # The loading point masses (aircraft/x8: indexes 4 and 5, 0 kg) and the
+        # CG they shift: the airframe's mass and CG changes act there. The
+        # nominal CG is the aerodynamic reference point (aircraft/x8 puts them
+        # together; JSBSim computes the CG only once it runs).
+        names = self._point_mass_names(model_dir / f"{aircraft}.xml")
+        self._has_load_masses = names[4:6] == list(LOAD_POINT_MASSES)
+        self._cg0_x_in = self._fdm["metrics/aero-rp-x-in"]
+        self._load_x_in = (self._fdm["inertia/pointmass-location-X-inches[4]"],
+                           self._fdm["inertia/pointmass-location-X-inches[5]"]) if self._has_load_masses else None
         self._mass_kg = 0.0
         self._state: TruthState | None = None
         self.touchdown: Touchdown | None = None
@@ -406,6 +450,11 @@ class Dynamics:
                 "JSBSim's integrators are not those the IMU model assumes: "
                 + ", ".join(f"{p} is {v}, expected {INTEGRATORS[p]}" for p, v in wrong.items())
             )
+
+    @staticmethod
+    def _point_mass_names(xml_path) -> list[str]:
+        """Names of the aircraft XML's point masses, in JSBSim's index order."""
+        return [pm.get("name", "") for pm in ET.parse(xml_path).getroot().iter("pointmass")]
 
     @staticmethod
     def _contact_types(xml_path) -> tuple[str, ...]:
@@ -441,13 +490,18 @@ class Dynamics:
         wind_W_mps: np.ndarray,
         turbulence: TurbulenceConfig,
         trim: bool = True,
+        airframe: Airframe = Airframe(),
+        atmosphere: Atmosphere = Atmosphere(),
     ) -> TruthState:
         """Place the aircraft at ``ic``, trimmed for its flight path, and return its state.
 
         ``wind_W_mps`` is the steady wind (velocity of the air) in W.
+        ``airframe`` and ``atmosphere`` (a scenario's sections; default:
+        aircraft/x8 as defined, ISA) are applied before the trim, every reset.
         Raises TrimError (a ValueError) if JSBSim cannot trim the aircraft for ``ic``.
         """
         fdm = self._fdm
+        self._apply_airframe(airframe, atmosphere)
         fdm["simulation/randomseed"] = int(turbulence.seed)
         north, east = self._W_to_ne(float(ic.pos_W_m[0]), float(ic.pos_W_m[1]))
         fdm["ic/lat-geod-rad"] = ORIGIN_LAT_RAD + north / R_MERIDIAN_M
@@ -474,10 +528,14 @@ class Dynamics:
                 with _c_stdout_silenced():
                     fdm["simulation/do_simple_trim"] = 0
             except jsbsim.TrimFailureError:  # type: ignore[attr-defined]
+                changed = ", ".join(f"{f.name} = {getattr(airframe, f.name):g}" for f in dataclasses.fields(Airframe)
+                                    if getattr(airframe, f.name) != f.default)
                 raise TrimError(
                     f"the aircraft cannot be trimmed at {ic.airspeed_mps:.1f} m/s on a "
                     f"{math.degrees(ic.flight_path_rad):.1f} deg flight path (on a steep descent at low speed "
-                    "it would need negative thrust): use a shallower glide path or a higher airspeed"
+                    "it would need negative thrust; near the stall it runs out of lift or elevator): use a "
+                    "shallower glide path or a higher airspeed"
+                    + (f" (the airframe is changed: [airframe] {changed})" if changed else "")
                 ) from None
             # JSBSim's trim moves the trim channels (fcs/*-trim-cmd-norm), which
             # the X8's flight control adds to the commands. Fold them into the
@@ -498,6 +556,42 @@ class Dynamics:
         self.applied_controls = self.trim_controls()
         self._state = self._read_state()
         return self._state
+
+    def load_weights_kg(self, airframe: Airframe) -> tuple[float, float]:
+        """The weights of the loading point masses (load-fore, load-aft) for ``airframe``, kg.
+
+        With M the new total mass, dm = M - 4.114 kg and dx the CG shift (+
+        forward, i.e. - structural x), the weights a, b at x_f, x_a solve
+        a + b = dm and a (x_f - x_0) + b (x_a - x_0) = -M dx, with x_0 the
+        nominal CG (aircraft/x8's aerodynamic reference point): the mass
+        balance of the shifted CG. Both are 0 (exactly) at the defaults.
+        """
+        dm = airframe.mass_kg - NOMINAL_MASS_KG
+        shift = airframe.mass_kg * airframe.cg_offset_m  # kg m of moment, forward
+        if dm == 0.0 and shift == 0.0:
+            return 0.0, 0.0
+        if self._load_x_in is None:
+            raise ValueError(f"aircraft '{self.aircraft}' has no loading point masses {LOAD_POINT_MASSES} "
+                             "(pointmass 4 and 5 of its XML): [airframe] mass_kg and cg_offset_m cannot be applied")
+        d_f = (self._load_x_in[0] - self._cg0_x_in) * IN
+        d_a = (self._load_x_in[1] - self._cg0_x_in) * IN
+        # a + b = dm; a d_f + b d_a = -shift
+        a = (dm * d_a + shift) / (d_a - d_f)
+        return a, dm - a
+
+    def _apply_airframe(self, airframe: Airframe, atmosphere: Atmosphere) -> None:
+        """Write the airframe's loading and model errors and the day's
+        temperature into JSBSim (before run_ic and the trim)."""
+        fdm = self._fdm
+        fore_kg, aft_kg = self.load_weights_kg(airframe)
+        if self._has_load_masses:
+            fdm["inertia/pointmass-weight-lbs[4]"] = fore_kg / LB
+            fdm["inertia/pointmass-weight-lbs[5]"] = aft_kg / LB
+        fdm["aero/lift-scale"] = airframe.lift_scale
+        fdm["aero/drag-scale"] = airframe.drag_scale
+        fdm["aero/pitch-moment-offset"] = airframe.pitch_moment_offset
+        fdm["fcs/motor-power-scale"] = airframe.motor_power_scale
+        fdm["atmosphere/delta-T"] = atmosphere.isa_temperature_deviation_k * RANKINE_PER_K
 
     def _restart_in_wind(self, wind_W_mps: np.ndarray) -> None:
         """Re-initialise the trimmed still-air state inside a steady wind.
