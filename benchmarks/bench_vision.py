@@ -10,10 +10,13 @@ target on the default approach), then times, per frame, the median over
   sub-pixel centres (= ``detect_markers`` minus the two above);
 * solve: ``solve_detections`` (refined solve, two rounds of the
   ellipse-centre correction, outlier check, RAC);
-* total: ``measure_pose`` (all of the above).
+* total: ``measure_pose`` (all of the above);
+* total CPU: the same, in CPU time of the thread (``time.thread_time``):
+  on a machine shared with other jobs the wall times include the time
+  the CPU was given to them, the CPU time does not.
 
-OpenMP / BLAS / OpenCV threads are set to 1 and, after rendering, the process
-is pinned to one CPU. Goal: total <= 10 ms.
+All medians over the repeats. OpenMP / BLAS / OpenCV threads are set to 1
+and, after rendering, the process is pinned to one CPU. Goal: total <= 5 ms.
 
     python benchmarks/bench_vision.py [--repeats 30]
 """
@@ -68,18 +71,19 @@ def frames():
     return out
 
 
-def median_ms(fn, repeats: int) -> float:
+def median_ms(fn, repeats: int, clock=time.perf_counter) -> float:
     fn()  # warm up
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return 1e3 * float(np.median(times))
 
 
 def segment(grey):
-    return seg.make_frame(grey, *seg.grey_levels(grey))
+    """Grey levels and segmentation, into the binary image buffer as ``detect_markers`` does."""
+    return seg.make_frame(grey, *seg.grey_levels(grey), out=seg.frame_buffer("binary", grey.shape))
 
 
 def main() -> None:
@@ -87,11 +91,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=30, help="timed calls per frame and part")
     args = ap.parse_args()
     print(f"numpy {np.__version__}, opencv {cv2.__version__}, single-threaded; median of {args.repeats} calls [ms]")
-    print(f"{'frame':<32} {'markers':>7} {'grey':>6} {'segment':>8} {'decode':>7} {'solve':>6} {'total':>6}")
+    print(f"{'frame':<32} {'markers':>7} {'grey':>6} {'segment':>8} {'decode':>7} {'solve':>6} {'total':>6} {'total CPU':>9}")
     rendered = frames()  # (llvmpipe renders on all cores)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})  # then time on one core
-    totals = []
+    totals, cpu_totals = [], []
     for label, target, intr, image in rendered:
         pp = (intr.cx_px, intr.cy_px)
         dets = decode.detect_markers(image, target)
@@ -101,10 +105,12 @@ def main() -> None:
         t_detect = median_ms(lambda: decode.detect_markers(image, target), args.repeats)
         t_solve = median_ms(lambda: pose.solve_detections(dets, target, pp), args.repeats)
         t_total = median_ms(lambda: pose.measure_pose(image, target, pp), args.repeats)
+        t_cpu = median_ms(lambda: pose.measure_pose(image, target, pp), args.repeats, clock=time.thread_time)
         totals.append(t_total)
+        cpu_totals.append(t_cpu)
         print(f"{label:<32} {len(dets):>7d} {t_grey:>6.2f} {t_seg:>8.2f} {t_detect - t_grey - t_seg:>7.2f} "
-              f"{t_solve:>6.2f} {t_total:>6.2f}")
-    print(f"median total over the frames: {np.median(totals):.2f} ms (goal <= 10 ms)")
+              f"{t_solve:>6.2f} {t_total:>6.2f} {t_cpu:>9.2f}")
+    print(f"median total over the frames: {np.median(totals):.2f} ms, CPU {np.median(cpu_totals):.2f} ms (goal <= 5 ms)")
 
 
 if __name__ == "__main__":

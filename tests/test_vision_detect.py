@@ -398,3 +398,102 @@ def test_fit_homography_exact_and_degenerate():
     line = np.vstack([[0.0, 0.0], _START, _RING[[0, 7]]])
     assert _fit_homography(line, _apply_h(H, line)) is None
     assert _fit_homography(src[:3], _apply_h(H, src[:3])) is None  # fewer than 4 points
+
+
+def test_batched_homography_fits_equal_single_fits():
+    """fit_homographies on a batch of point sets of different sizes (padding
+    rows holding junk) gives, bit for bit, each set's fit_homography, and
+    flags the degenerate sets that fit_homography refuses."""
+    from landsim.vision.decode import _RING, _START
+    from landsim.vision.geometry import apply_h, fit_homographies, fit_homography
+
+    rng = np.random.default_rng(7)
+    K, P = 12, 16
+    n_points = rng.integers(4, P + 1, K)
+    src, dst = rng.normal(size=(K, P, 2)) * 50.0, rng.normal(size=(K, P, 2)) * 50.0  # junk in the padding
+    for k, n in enumerate(n_points):
+        H = np.array([[30.0, 2.0, 400.0], [1.0, -28.0, 300.0], [1e-3, 2e-3, 1.0]]) + rng.normal(size=(3, 3)) * 0.5 * [
+            [1, 1, 100], [1, 1, 100], [1e-3, 1e-3, 0]]
+        pts = np.vstack([[0.0, 0.0], _START, _RING[rng.choice(14, n - 2, replace=False)]])
+        if k == 3:  # centre, initial point and the slots 0 and 7 on one line: degenerate
+            n_points[k] = n = 4
+            pts = np.vstack([[0.0, 0.0], _START, _RING[[0, 7]]])
+        src[k, :n], dst[k, :n] = pts, apply_h(H, pts) + rng.normal(size=(n, 2)) * 0.1
+    for general_position in (False, True):
+        H, ok = fit_homographies(src, dst, n_points, general_position=general_position)
+        for k, n in enumerate(n_points):
+            single = fit_homography(src[k, :n], dst[k, :n], general_position=general_position)
+            assert ok[k] == (single is not None)
+            if single is not None:
+                assert np.array_equal(H[k], single)
+    assert not fit_homographies(src, dst, n_points)[1][3]
+
+
+def test_candidate_moments_equal_opencv_per_patch(paper, paper_renderer, landing, landing_renderer):
+    """measure_candidates (all discs on one canvas, moments as integer sums,
+    board levels from histograms) gives exactly the disc area, minor axis
+    and sub-pixel centre of the computation patch by patch with cv2.moments
+    and sorted grey levels, on rendered frames of both targets."""
+    import cv2
+
+    from landsim.vision.detection import DEFAULT_CONFIG
+    from landsim.vision.segment import disc_candidates, grey_levels, make_frame, measure_candidates, to_grey
+
+    pose, intr, _, _ = _approach(landing, 30.0)
+    images = [_bench(paper, paper_renderer, *BENCH_POSES[1])[3],
+              landing_renderer.render_pose(pose=pose, intrinsics=intr)]
+    k5, k11 = np.ones((5, 5), np.uint8), np.ones((11, 11), np.uint8)
+    for image in images:
+        grey = to_grey(image)
+        frame = make_frame(grey, *grey_levels(grey))
+        cands = disc_candidates(frame, DEFAULT_CONFIG)
+        models, _ = measure_candidates(frame, [k for k, _ in cands], [fg for _, fg in cands], DEFAULT_CONFIG)
+        assert len(models.index) >= 10
+        for i, j in enumerate(models.index.tolist()):
+            disc = cands[j][0]
+            x, y, w, h = frame.rects[disc].tolist()
+            x0, y0 = max(x - 6, 0), max(y - 6, 0)
+            x1, y1 = min(x + w + 6, grey.shape[1]), min(y + h + 6, grey.shape[0])
+            mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+            cv2.drawContours(mask, (frame.contours[disc],), 0, 1, thickness=cv2.FILLED, offset=(-x0, -y0))
+            m = cv2.moments(mask, binaryImage=True)
+            s20, s11, s02 = m["mu20"] / m["m00"], m["mu11"] / m["m00"], m["mu02"] / m["m00"]
+            half_tr, det_s = 0.5 * (s20 + s02), s20 * s02 - s11 * s11
+            marks = frame.binary[y0:y1, x0:x1] > mask
+            grown5 = cv2.dilate(mask, k5)
+            ring = cv2.dilate(mask, k11) > (grown5 | marks)
+            patch = grey[y0:y1, x0:x1]
+            board = np.sort(patch[ring])
+            bg = float(board[int(0.5 * (board.size - 1))])
+            g = cv2.moments(np.where(grown5 > marks, patch.astype(np.float32) - np.float32(bg), np.float32(0.0)))
+            assert models.disc_area_px[i] == m["m00"]
+            assert models.disc_minor_px[i] == 4.0 * np.sqrt(half_tr - np.sqrt(max(half_tr * half_tr - det_s, 0.0)))
+            assert tuple(models.uv[i]) == (g["m10"] / g["m00"] + x0, g["m01"] / g["m00"] + y0)
+
+
+def test_decoding_does_not_depend_on_the_other_candidates(paper, paper_renderer):
+    """Each candidate decoded alone gives, bit for bit, the reading it gets
+    among all of a frame's candidates (the vectorised steps are per
+    candidate and per hypothesis)."""
+    from landsim.vision.decode import _Read, _read_codes
+    from landsim.vision.detection import DEFAULT_CONFIG
+    from landsim.vision.segment import disc_candidates, grey_levels, make_frame, measure_candidates, to_grey
+
+    grey = to_grey(_bench(paper, paper_renderer, *BENCH_POSES[0])[3])
+    frame = make_frame(grey, *grey_levels(grey))
+    cands = disc_candidates(frame, DEFAULT_CONFIG)
+    ids = frozenset(paper.marker_ids)
+    models, _ = measure_candidates(frame, [k for k, _ in cands], [fg for _, fg in cands], DEFAULT_CONFIG)
+    together = dict(zip(models.index.tolist(), _read_codes(frame, models, DEFAULT_CONFIG, ids)))
+    assert sum(isinstance(r, _Read) for r in together.values()) >= 15
+    for i, (k, fg) in enumerate(cands):
+        one, _ = measure_candidates(frame, [k], [fg], DEFAULT_CONFIG)
+        alone = _read_codes(frame, one, DEFAULT_CONFIG, ids)[0] if len(one.index) else None
+        if isinstance(together.get(i), _Read):
+            r = together[i]
+            assert isinstance(alone, _Read)
+            assert (alone.marker_id, alone.quality, alone.dot_minor_px, alone.disc_minor_px) == (
+                r.marker_id, r.quality, r.dot_minor_px, r.disc_minor_px)
+            assert np.array_equal(alone.uv, r.uv)
+        else:
+            assert not isinstance(alone, _Read)

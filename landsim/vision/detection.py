@@ -10,6 +10,7 @@ target plane); C the OpenCV camera frame; ``p_C = R_CW p_W + t_CW``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,11 +77,14 @@ DEFAULT_CONFIG = DetectorConfig()
 
 
 def _frozen_array(x, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``x`` as a read-only finite float array of ``shape`` (vectors of 2 or
+    3: the finiteness test is on the Python floats, cheaper than numpy's
+    for so few)."""
     if (isinstance(x, np.ndarray) and x.base is None and not x.flags.writeable and x.dtype == np.float64
-            and x.shape == shape and np.isfinite(x).all()):
+            and x.shape == shape and all(map(math.isfinite, x.tolist()))):
         return x  # a read-only array that owns its data (e.g. another Detection's): share it
     a = np.array(x, dtype=float)
-    if a.shape != shape or not np.isfinite(a).all():
+    if a.shape != shape or not all(map(math.isfinite, a.ravel().tolist())):
         raise ValueError(f"{what} must be a finite array of shape {shape}, got {a.shape}")
     a.setflags(write=False)
     return a
@@ -120,6 +124,15 @@ class Detection:
         if not isinstance(self.marker_id, (int, np.integer)) or self.marker_id < 0:
             raise ValueError(f"Detection.marker_id must be a non-negative integer, got {self.marker_id!r}")
         object.__setattr__(self, "marker_id", int(self.marker_id))
+
+    def with_uv(self, uv_px) -> Detection:
+        """This detection with the centre ``uv_px`` (2,) [px] (e.g. corrected
+        for the ellipse-centre offset): ``dataclasses.replace(self,
+        uv_px=uv_px)`` without checking the other fields again."""
+        new = object.__new__(Detection)
+        new.__dict__.update(self.__dict__)
+        object.__setattr__(new, "uv_px", _frozen_array(uv_px, (2,), "Detection.uv_px"))
+        return new
 
 
 @dataclass(frozen=True, eq=False)

@@ -31,7 +31,7 @@ target plane); C the OpenCV camera frame; ``p_C = R_CW p_W + t_CW``.
 
 from __future__ import annotations
 
-import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -46,8 +46,8 @@ from landsim.vision.detection import (
     PoseFailure,
     PoseMeasurement,
 )
-from landsim.vision.geometry import disc_ellipse_centres_px, project_plane
-from landsim.vision.solver import GATE_PROBABILITY, solve_rac, solve_refined
+from landsim.vision.geometry import DiscConics, project_plane
+from landsim.vision.solver import GATE_PROBABILITY, _check_initial, _rac, _refine
 
 __all__ = ["solve_detections", "measure_pose"]
 
@@ -144,9 +144,24 @@ def solve_detections(
     measured = np.array([d.uv_ellipse_px for d in dets])
     offset = np.zeros_like(measured)
     n_rejected = 0
+    # the inputs are checked here once; the solver's cores take them as they are
+
+    @functools.cache  # made at the first correction (only then must the markers be the target's)
+    def discs() -> DiscConics:
+        xy = np.array([target.marker(i).centre_W_m[:2] for i in ids], dtype=float).reshape(-1, 2)
+        return DiscConics.of(target, xy)
+
+    def centre_offsets(R, t, f):
+        ellipse, centre = discs().image_centres(R, t, f, pp)
+        return ellipse - centre
+
+    def rac(idx, uv):
+        return _rac(world[idx], _finite(uv[idx]), pp)
 
     def solve(idx, uv, sigma=None, start=None):
-        return solve_refined(world[idx], uv[idx], pp, sigma, gate_probability=GATE_PROBABILITY if sigma else None, initial=start)
+        W, I = world[idx], _finite(uv[idx])
+        R, t, f = _rac(W, I, pp) if start is None else _check_initial(start)
+        return _refine(W, I, pp, sigma, R, t, f, gate_probability=GATE_PROBABILITY if sigma else None)
 
     try:
         while True:
@@ -156,23 +171,18 @@ def solve_detections(
                 # ellipse centres. They come within ~1e-3 px of their final
                 # values (~0.05 px at 30 m on the approach, where the rounds
                 # below refine them), which saves a refined solve.
-                R, t, f = solve_rac(world[keep], uv[keep], pp)
-                ellipse, centre = disc_ellipse_centres_px(
-                    target=target, marker_ids=ids, R_CW=R, t_CW=t, f_px=f, principal_point=pp
-                )
-                offset = ellipse - centre
+                R, t, f = rac(keep, uv)
+                offset = centre_offsets(R, t, f)
                 uv = measured - offset
                 R, t, f, cov = solve(keep, uv, start=(R, t, f))
             else:
                 R, t, f, cov = solve(keep, uv)
             if correct_centres:
                 for _ in range(correction_iterations):
-                    ellipse, centre = disc_ellipse_centres_px(
-                        target=target, marker_ids=ids, R_CW=R, t_CW=t, f_px=f, principal_point=pp
-                    )
-                    if np.abs(ellipse - centre - offset)[keep].max() < _OFFSET_SETTLED_PX:
+                    new_offset = centre_offsets(R, t, f)
+                    if np.abs(new_offset - offset)[keep].max() < _OFFSET_SETTLED_PX:
                         break  # the pose would not change: done
-                    offset = ellipse - centre
+                    offset = new_offset
                     uv = measured - offset
                     # the points moved by the offsets (< 1 px): start from the last pose
                     R, t, f, cov = solve(keep, uv, start=(R, t, f))
@@ -193,14 +203,12 @@ def solve_detections(
             break
         if pixel_sigma is not None:  # the same fit, with the given noise level and its gate
             R, t, f, cov = solve(keep, uv, pixel_sigma, start=(R, t, f))
-        R_rac, t_rac, f_rac = solve_rac(world[keep], uv[keep], pp) if closed_form else (None, None, None)
+        R_rac, t_rac, f_rac = rac(keep, uv) if closed_form else (None, None, None)
     except ValueError as exc:
         return _fail(f"solver refused: {exc}", dets, raise_on_failure)
     proj = project_plane(world[keep], R, t, f, pp)
     rms = float(np.sqrt(np.mean((proj - uv[keep]) ** 2)))
-    used = tuple(
-        dataclasses.replace(dets[i], uv_px=uv[i]) for i in sorted(keep, key=lambda i: dets[i].marker_id)
-    )
+    used = tuple(dets[i].with_uv(uv[i]) for i in sorted(keep, key=lambda i: dets[i].marker_id))
     return PoseMeasurement(
         detections=used,
         R_CW=R,
@@ -218,6 +226,14 @@ def solve_detections(
 #: Median of the norm of an isotropic 2-D Gaussian residual, in units of its
 #: per-coordinate sigma: the Rayleigh distribution's median sqrt(2 ln 2).
 _RAYLEIGH_MEDIAN = math.sqrt(2.0 * math.log(2.0))  # 1.1774
+
+
+def _finite(image_uv: np.ndarray) -> np.ndarray:
+    """``image_uv`` if all finite (a corrected centre can be inf at a
+    degenerate pose), else the solver's ValueError."""
+    if not np.isfinite(image_uv).all():
+        raise ValueError("image_uv contains NaN or inf")
+    return image_uv
 
 
 def _robust_sigma_px(err: np.ndarray) -> float:

@@ -63,10 +63,10 @@ def _check_correspondences(world_xy, image_uv, principal_point, min_points: int 
     return W, I, pp
 
 
-def _check_layout(W: np.ndarray, min_layout_ratio: float) -> None:
-    """Reject (nearly) collinear target layouts: noise-free, known geometry,
-    so this test is exact, unlike a rank test on noisy image data."""
-    Wc = W - W.mean(axis=0)
+def _check_layout(Wc: np.ndarray, min_layout_ratio: float) -> None:
+    """Reject (nearly) collinear target layouts (``Wc``: the world points
+    minus their mean): noise-free, known geometry, so this test is exact,
+    unlike a rank test on noisy image data."""
     lo, hi = _sym2_eigvals(Wc.T @ Wc)  # squared singular values of Wc
     ratio = np.sqrt(max(lo, 0.0) / hi) if hi > 0.0 else 0.0
     if ratio < min_layout_ratio:
@@ -167,11 +167,20 @@ def solve_rac(
             no solution with the target in front of the camera and f > 0.
     """
     W, I, pp = _check_correspondences(world_xy, image_uv, principal_point)
-    pp_radius_px = validate.positive(pp_radius_px, "pp_radius_px")
-    min_layout_ratio = validate.positive(min_layout_ratio, "min_layout_ratio")
-    rank_tol = validate.positive(rank_tol, "rank_tol")
-    max_null_ratio = validate.positive(max_null_ratio, "max_null_ratio")
-    _check_layout(W, min_layout_ratio)
+    return _rac(
+        W, I, pp,
+        pp_radius_px=validate.positive(pp_radius_px, "pp_radius_px"),
+        min_layout_ratio=validate.positive(min_layout_ratio, "min_layout_ratio"),
+        rank_tol=validate.positive(rank_tol, "rank_tol"),
+        max_null_ratio=validate.positive(max_null_ratio, "max_null_ratio"),
+    )
+
+
+def _rac(W: np.ndarray, I: np.ndarray, pp: np.ndarray, *, pp_radius_px: float = 1e-3, min_layout_ratio: float = 1e-3,
+         rank_tol: float = 1e-6, max_null_ratio: float = 0.3):
+    """:func:`solve_rac` on checked input: W, I (N, 2) finite float arrays
+    (N >= 5), pp (2,) (as :func:`landsim.vision.pose.solve_detections`
+    passes them, having checked its own input once)."""
 
     # Image coordinates relative to the principal point (Tsai's X_d, Y_d; the
     # paper's eq. 1 with the principal point (u_0, v_0) removed).
@@ -183,6 +192,7 @@ def solve_rac(
     # (t = T' - R[:, :2] @ X0). L only rescales columns of the RAC system.
     X0 = W.mean(axis=0)
     Wc = W - X0
+    _check_layout(Wc, min_layout_ratio)
     L = float(np.sqrt(np.mean(np.sum(Wc**2, axis=1))))
     Wn = Wc / L
 
@@ -205,7 +215,10 @@ def solve_rac(
             f"only {n_keep} image points are farther than {pp_radius_px} px from the principal "
             "point; the radial alignment constraint needs at least 5"
         )
-    Xk, Yk, xk, yk = Wn[keep, 0], Wn[keep, 1], xd[keep], yd[keep]
+    if n_keep == len(xd):
+        Xk, Yk, xk, yk = Wn[:, 0], Wn[:, 1], xd, yd
+    else:
+        Xk, Yk, xk, yk = Wn[keep, 0], Wn[keep, 1], xd[keep], yd[keep]
     # Rows scaled by 1/s (uniform, only for conditioning of the SVD).
     s_img = float(np.sqrt(np.mean(xk**2 + yk**2)))
     xk, yk = xk / s_img, yk / s_img
@@ -224,16 +237,15 @@ def solve_rac(
             "ill-determined configuration: the radial alignment system has no unique null "
             f"space (sigma_6/sigma_5 = {sigma6 / sv[4]:.2f} > {max_null_ratio})"
         )
-    a = Vt[5]
     # Undo the world scaling: columns X', Y' carried L * r.
-    a = np.array([a[0] / L, a[1] / L, a[2], a[3] / L, a[4] / L, a[5]])
+    a = Vt[5] / np.array([L, L, 1.0, L, L, 1.0])
 
     # Scale: the upper-left 2x2 block C = [[r1, r2], [r4, r5]] of a rotation
     # has singular values 1 and |r9|. a = k (r1, r2, Tx, r4, r5, Ty), so k is
     # the largest singular value of the estimated block. This is Tsai's
     # |Ty| formula (Ty^2 = (Sr - sqrt(Sr^2 - 4 det^2)) / (2 det^2) in the
     # r/Ty unknowns) written without the division by Ty.
-    C = np.array([[a[0], a[1]], [a[3], a[4]]])
+    C = a[[0, 1, 3, 4]].reshape(2, 2)
     U2, s2, _ = np.linalg.svd(C)
     if s2[0] <= 0.0:
         raise ValueError("degenerate configuration: radial alignment gave a zero rotation block")
@@ -242,8 +254,8 @@ def solve_rac(
     sig2 = min(s2[1] / s2[0], 1.0)
     # Sign (Tsai's sign of Ty): x_C, y_C must have the signs of X_d, Y_d since
     # X_d = f x_C / z_C with f > 0 and z_C > 0. Use all points, not just one.
-    xc = Wc @ np.array([a[0], a[1]]) + a[2]
-    yc = Wc @ np.array([a[3], a[4]]) + a[5]
+    xc = Wc @ a[0:2] + a[2]
+    yc = Wc @ a[3:5] + a[5]
     if float(np.dot(xc, xd) + np.dot(yc, yd)) < 0.0:
         a, C = -a, -C
     Tx, Ty = a[2], a[5]
@@ -274,7 +286,7 @@ def solve_rac(
         f, Tz = -f, -Tz
     t_c = np.array([Tx, Ty, Tz])
     z = Wc @ R[2, :2] + Tz
-    if np.any(z <= 0.0):
+    if (z <= 0.0).any():
         raise ValueError("no valid solution: the target would be behind the camera (z_C <= 0)")
     # Back from the centred world frame: p_C = R (p_W - X0) + t_c.
     t = t_c - R[:, :2] @ X0
@@ -282,10 +294,14 @@ def solve_rac(
 
 
 def _nearest_rotation(R: np.ndarray) -> np.ndarray:
-    """Closest rotation (Frobenius norm) via SVD, det = +1."""
+    """Closest rotation (Frobenius norm) via SVD, det = +1:
+    ``U diag(1, 1, det(U Vt)) Vt``. ``U Vt`` is orthogonal, so its
+    determinant is +-1 to rounding and its sign is read off the scalar
+    cofactor expansion; scaling U's last column by it is ``U @ diag(...)``."""
     U, _, Vt = np.linalg.svd(R)
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    return U @ D @ Vt
+    (a, b, c), (d, e, f), (g, h, i) = (U @ Vt).tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return (U * np.array([1.0, 1.0, 1.0 if det > 0.0 else -1.0])) @ Vt
 
 
 def _tsai_stage2(R, Tx, Ty, Wc, xd, yd, rank_tol):
@@ -301,7 +317,7 @@ def _tsai_stage2(R, Tx, Ty, Wc, xd, yd, rank_tol):
     A = np.column_stack([np.concatenate([xc, yc]), -np.concatenate([xd, yd])])
     b = np.concatenate([xd * w, yd * w])
     scale = np.linalg.norm(A, axis=0)
-    if np.any(scale <= 0.0):
+    if (scale <= 0.0).any():
         raise ValueError("degenerate configuration: the f / T_z system has a zero column")
     An = A / scale
     N = An.T @ An  # 2x2 normal matrix, unit diagonal
@@ -331,7 +347,7 @@ def _check_initial(initial) -> tuple[np.ndarray, np.ndarray, float]:
         f = float(f)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"initial must be (R_CW (3, 3), t_CW (3,), f_px), got {initial!r}") from exc
-    if R.shape != (3, 3) or t.shape != (3,) or not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+    if R.shape != (3, 3) or t.shape != (3,) or not (np.isfinite(R).all() and np.isfinite(t).all()):
         raise ValueError(f"initial must be (R_CW (3, 3), t_CW (3,), f_px) of finite numbers; got shapes {R.shape}, {t.shape}")
     if not is_rotation(R):
         raise ValueError("initial R_CW must be a rotation matrix (orthonormal, det +1)")
@@ -340,38 +356,49 @@ def _check_initial(initial) -> tuple[np.ndarray, np.ndarray, float]:
     return R, t, f
 
 
-def _residuals_and_jacobian(W, I, pp, R, t, f, *, jac: bool = True):
+def _residuals(W, I, pp, R, t, f):
     """Reprojection residuals r = project - image_uv, stacked (u0, v0, u1, v1, ...),
-    and the analytic Jacobian wrt [d (3, rotation vector, R <- expm([d]x) R), t (3), f]."""
+    the depths z (N,) and the intermediate values the Jacobian is made of
+    (:func:`_jacobian`)."""
     Q = W @ R[:, :2].T  # R p_W (z_W = 0), shape (N, 3)
     P = Q + t
-    x, y, z = P[:, 0], P[:, 1], P[:, 2]
+    z = P[:, 2]
     iz = 1.0 / z
-    xn, yn = x * iz, y * iz
-    r = np.empty(2 * W.shape[0])
-    r[0::2] = f * xn + pp[0] - I[:, 0]
-    r[1::2] = f * yn + pp[1] - I[:, 1]
-    if not jac:
-        return r, z, None
-    n = W.shape[0]
-    # d(u, v)/dp_C = f/z [[1, 0, -x/z], [0, 1, -y/z]]
-    Ju = np.column_stack([f * iz, np.zeros(n), -f * xn * iz])
-    Jv = np.column_stack([np.zeros(n), f * iz, -f * yn * iz])
+    Pn = P[:, :2] * iz[:, None]  # (x/z, y/z)
+    return (f * Pn + pp - I).reshape(-1), z, (Q, iz, Pn, f)
+
+
+def _jacobian(parts) -> np.ndarray:
+    """The analytic Jacobian (2N, 7) of the residuals wrt [d (3, rotation
+    vector, R <- expm([d]x) R), t (3), f], from :func:`_residuals`' parts."""
+    Q, iz, Pn, f = parts
+    n = len(Q)
+    # d(u, v)/dp_C = f/z [[1, 0, -x/z], [0, 1, -y/z]] = [[fz, 0, ju], [0, fz, jv]]
+    fz = f * iz
+    juv = -f * Pn * iz[:, None]  # (ju, jv)
     # dp_C/dd = -[Q]x with Q = R p_W, so a row a^T of d(u, v)/dp_C becomes
     # a^T (-[Q]x) = (Q x a)^T: cross(Q, Ju) and cross(Q, Jv), written out
     # using the zeros of Ju = (f/z, 0, -f x/z^2) and Jv = (0, f/z, -f y/z^2).
-    J = np.empty((2 * n, 7))
-    J[0::2, 0] = Q[:, 1] * Ju[:, 2]
-    J[0::2, 1] = Q[:, 2] * Ju[:, 0] - Q[:, 0] * Ju[:, 2]
-    J[0::2, 2] = -Q[:, 1] * Ju[:, 0]
-    J[1::2, 0] = Q[:, 1] * Jv[:, 2] - Q[:, 2] * Jv[:, 1]
-    J[1::2, 1] = -Q[:, 0] * Jv[:, 2]
-    J[1::2, 2] = Q[:, 0] * Jv[:, 1]
-    J[0::2, 3:6] = Ju
-    J[1::2, 3:6] = Jv
-    J[0::2, 6] = xn
-    J[1::2, 6] = yn
-    return r, z, J
+    J = np.empty((n, 2, 7))  # rows (u, v) of each point
+    q2fz = Q[:, 2] * fz
+    J[:, :, 0] = Q[:, 1:2] * juv  # u: Q1 ju; v: Q1 jv - Q2 fz (below)
+    J[:, 1, 0] -= q2fz
+    q0juv = Q[:, 0:1] * juv
+    J[:, 0, 1] = q2fz - q0juv[:, 0]
+    J[:, 1, 1] = -q0juv[:, 1]
+    J[:, :, 2] = np.column_stack([-Q[:, 1], Q[:, 0]]) * fz[:, None]  # u: -Q1 fz; v: Q0 fz
+    J[:, :, 3:5] = 0.0
+    J[:, 0, 3] = J[:, 1, 4] = fz
+    J[:, :, 5] = juv
+    J[:, :, 6] = Pn
+    return J.reshape(2 * n, 7)
+
+
+def _residuals_and_jacobian(W, I, pp, R, t, f):
+    """(residuals, depths, Jacobian) at the pose (R, t, f): :func:`_residuals`
+    and :func:`_jacobian`."""
+    r, z, parts = _residuals(W, I, pp, R, t, f)
+    return r, z, _jacobian(parts)
 
 
 def solve_refined(
@@ -459,6 +486,18 @@ def solve_refined(
         R, t, f = solve_rac(W, I, pp, **rac_kwargs)
     else:
         R, t, f = _check_initial(initial)
+    return _refine(W, I, pp, pixel_sigma, R, t, f, max_iter=max_iter, max_cond=max_cond,
+                   gate_probability=gate_probability)
+
+
+_EYE7 = np.eye(7)
+
+
+def _refine(W: np.ndarray, I: np.ndarray, pp: np.ndarray, pixel_sigma: float | None, R: np.ndarray, t: np.ndarray,
+            f: float, *, max_iter: int = 30, max_cond: float = 1e12, gate_probability: float | None = GATE_PROBABILITY):
+    """:func:`solve_refined` on checked input, from the pose (R, t, f): W, I
+    (N, 2) finite float arrays (N >= 5), pp (2,), pixel_sigma > 0 or None
+    (the gate is used only with a pixel_sigma)."""
     n = W.shape[0]
 
     # Levenberg-Marquardt on x = [d (3), t (3), f], R <- expm([d]x) R.
@@ -469,16 +508,15 @@ def solve_refined(
     cost = float(r @ r)
     lam = 1e-6
     converged = False
-    eye7 = np.eye(7)
     for _ in range(max_iter):
         D = np.sqrt(np.einsum("ij,ij->j", J, J))
-        if np.any(D <= 0.0):
+        if (D <= 0.0).any():
             raise ValueError("degenerate configuration: a parameter does not affect the residuals")
         Jn = J / D
         An = Jn.T @ Jn
         gn = Jn.T @ r
         while True:
-            step_n = np.linalg.solve(An + lam * eye7, -gn)
+            step_n = np.linalg.solve(An + lam * _EYE7, -gn)
             # Decrease predicted by the linear model. Below the rounding level
             # of the cost (relative 1e-12, or residuals ~1e-12 px with exact
             # data) there is nothing left to gain: converged.
@@ -490,9 +528,9 @@ def solve_refined(
             R_new = rotvec_to_R(step[:3]) @ R
             t_new = t + step[3:6]
             f_new = f + step[6]
-            r_new, z_new, _ = _residuals_and_jacobian(W, I, pp, R_new, t_new, f_new, jac=False)
+            r_new, z_new, parts = _residuals(W, I, pp, R_new, t_new, f_new)
             cost_new = float(r_new @ r_new)
-            if f_new > 0.0 and np.all(z_new > 0.0) and cost_new < cost:
+            if f_new > 0.0 and (z_new > 0.0).all() and cost_new < cost:
                 break
             lam *= 10.0
             if lam > 1e12:
@@ -504,7 +542,7 @@ def solve_refined(
             break
         decrease = cost - cost_new
         R, t, f, cost = R_new, t_new, f_new, cost_new
-        r, _, J = _residuals_and_jacobian(W, I, pp, R, t, f)
+        r, J = r_new, _jacobian(parts)  # (the residuals at the accepted step are those of the trial)
         lam = max(lam * 0.1, 1e-12)
         if decrease <= 1e-10 * cost:  # relative cost change negligible
             converged = True
@@ -515,7 +553,7 @@ def solve_refined(
 
     # Covariance (Gauss-Newton approximation) at the solution.
     r, z, J = _residuals_and_jacobian(W, I, pp, R, t, f)
-    if np.any(z <= 0.0):
+    if (z <= 0.0).any():
         raise ValueError("refinement put a point behind the camera")
     D = np.sqrt(np.einsum("ij,ij->j", J, J))
     Jn = J / D
