@@ -53,7 +53,6 @@ roll right, rudder + = yaw right (nose wheel), throttle < 0 = brakes.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -135,10 +134,10 @@ class BaselineAutopilot:
         flare time, its final slope the touchdown sink over ``gs``."""
         g = self.gains
         gs = max(gs, 3.0)
-        plan = dataclasses.replace(
-            g, flare_length_m=clip(gs * g.flare_time_s, g.flare_length_min_m, g.flare_length_max_m),
+        self.height_reference = GlidePathReference(
+            g, glide_path_deg=glide_path_deg,
+            flare_length_m=clip(gs * g.flare_time_s, g.flare_length_min_m, g.flare_length_max_m),
             final_slope=g.touchdown_sink_mps / gs)
-        self.height_reference = GlidePathReference(plan, glide_path_deg=glide_path_deg)
         self._x_flare = self.height_reference.x_flare
 
     def _dt(self, t: float) -> float:

@@ -146,10 +146,12 @@ class AutopilotGains:
 class GlidePathReference:
     """The reference wheel height ``h_ref(x)`` of one approach (see the module docstring)."""
 
-    def __init__(self, gains: AutopilotGains, *, glide_path_deg: float):
-        self.flare_length_m = L = gains.flare_length_m
+    def __init__(self, gains: AutopilotGains, *, glide_path_deg: float, flare_length_m: float | None = None,
+                 final_slope: float | None = None):
+        # flare_length_m and final_slope override the gains' (the baseline re-plans them every step)
+        self.flare_length_m = L = gains.flare_length_m if flare_length_m is None else flare_length_m
         self.tan_gp = math.tan(math.radians(glide_path_deg))
-        c = L * gains.final_slope
+        c = L * (gains.final_slope if final_slope is None else final_slope)
         self.flare_c = c
         self.h_flare = L * self.tan_gp - c
         #: where the flare starts (W x), m
@@ -243,18 +245,24 @@ class WindEstimator:
     SMOOTH_TAU_S = 0.5
 
     def update(self, vel_W_mps, yaw_rad: float, airspeed_mps: float, dt: float) -> None:
-        raw = np.array([vel_W_mps[0] - airspeed_mps * math.cos(yaw_rad),
-                        vel_W_mps[1] - airspeed_mps * math.sin(yaw_rad)])
+        # plain floats: this runs every control step
+        rx = float(vel_W_mps[0]) - airspeed_mps * math.cos(yaw_rad)
+        ry = float(vel_W_mps[1]) - airspeed_mps * math.sin(yaw_rad)
         if self.mean is None:
-            self.mean = raw
-            self._smooth = raw
+            self.mean = (rx, ry)
+            self._smooth = (rx, ry)
             return
         a = min(dt / self.tau_s, 1.0)
-        self.mean = self.mean + a * (raw - self.mean)
-        self._smooth = self._smooth + min(dt / self.SMOOTH_TAU_S, 1.0) * (raw - self._smooth)
-        d = self._smooth - self.mean
+        mx, my = self.mean
+        mx, my = mx + a * (rx - mx), my + a * (ry - my)
+        self.mean = (mx, my)
+        k = min(dt / self.SMOOTH_TAU_S, 1.0)
+        sx, sy = self._smooth
+        sx, sy = sx + k * (rx - sx), sy + k * (ry - sy)
+        self._smooth = (sx, sy)
+        dx, dy = sx - mx, sy - my
         b = min(dt / self.gust_tau_s, 1.0)
-        self.var += b * (float(d @ d) - self.var)
+        self.var += b * ((dx * dx + dy * dy) - self.var)
 
     @property
     def headwind_mps(self) -> float:
