@@ -60,13 +60,13 @@ __all__ = [
 STOPPED_SPEED_MPS = 0.3
 
 
-#: Columns of :attr:`Simulation.log` (one row per control step); the controls
-#: are those the dynamics applied during the step (clipped to [-1, 1], see
-#: :meth:`landsim.world.dynamics.Dynamics.step`), not those requested.
 #: after a controller declares a go-around, the episode flies on for this
 #: long (the climb-out is judged too) before it ends as ``go-around``, s
 GO_AROUND_CLIMB_S = 5.0
 
+#: Columns of :attr:`Simulation.log` (one row per control step); the controls
+#: are those the dynamics applied during the step (clipped to [-1, 1], see
+#: :meth:`landsim.world.dynamics.Dynamics.step`), not those requested.
 LOG_COLUMNS = (
     "t_s",
     "x_m",
