@@ -189,11 +189,8 @@ class BaselineAutopilot:
                                               alpha_trim=alpha_trim, dt=dt, speed_weight=0.0)
             if self._flare_throttle is None:
                 self._flare_throttle = t_tecs
-            if g.flare_retard_s > 0.0:
-                self._flare_throttle = max(self._flare_throttle - dt / g.flare_retard_s, 0.0)
-                throttle = self._flare_throttle
-            else:
-                throttle = t_tecs
+            self._flare_throttle = max(self._flare_throttle - dt / g.flare_retard_s, 0.0)
+            throttle = self._flare_throttle
         else:
             slow = v < self.v_min_mps - 0.5
             theta_c, throttle = self.energy.step(hdot_c=climb_c, hdot=-vz, v_c=self._v_c, v=v,

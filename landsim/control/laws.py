@@ -57,8 +57,6 @@ class AutopilotGains:
     # vertical path: climb-rate command = gs * slope + k_h (h_ref - h)
     k_h: float = 0.5  #: 1/s, on the glide path
     k_h_flare: float = 2.5  #: 1/s, in the flare
-    k_gamma: float = 1.0  #: pitch per flight-path error
-    k_i_gamma: float = 0.5
     # airspeed: throttle PI
     k_v: float = 0.08
     k_i_v: float = 0.04
@@ -76,7 +74,6 @@ class AutopilotGains:
     # touchdown slope of final_slope (sink = ground speed * final_slope)
     flare_length_m: float = 18.0
     final_slope: float = 0.035
-    flare_speed_drop_mps: float = 1.5  #: commanded airspeed reduction in the flare
     touchdown_x_m: float = 1.5  #: where the flare curve meets the ground (W x)
     # roll-out
     k_roll_ground: float = 4.0
@@ -127,7 +124,7 @@ class AutopilotGains:
     flare_length_max_m: float = 36.0
     flare_sink_tau_s: float = 0.6  #: in the flare the sink is capped at touchdown sink + height / this
     flare_pitch_min_rad: float = -0.0524  #: the lowest pitch command in the flare (-3 deg)
-    flare_retard_s: float = 1.5  #: s, the throttle comes back to idle over this in the flare (0: TECS keeps it)
+    flare_retard_s: float = 1.5  #: s, the throttle comes back to idle over this in the flare
     # Stabilised approach: below the decision height (wheels) every criterion
     # must hold until the flare, or the baseline goes around
     decision_height_m: float = 10.0
