@@ -77,30 +77,39 @@ def configs() -> dict[str, tuple[im.ImagingConfig, int]]:
     return out
 
 
-STAGES = ("_optical_planes", "_sensor_maps", "_remap", "_expose", "_assemble", "_compress")
+#: the chain's methods timed as its stages, and the JPEG round trip (a function of the module)
+STAGES = ("_optics", "_sensor_maps", "_sampling_maps", "_sample_rows", "_expose", "_isp", "_jpeg_round_trip")
 
 
 def stage_times(chain, call, render, frames: int) -> dict[str, float]:
     """Mean time [s] per frame in each stage of ``chain`` (1 thread), the
     frames interleaved with renders."""
     spent = dict.fromkeys(STAGES, 0.0)
-    for name in STAGES:
-        inner = getattr(chain, name)
 
-        def timed(*args, _inner=inner, _name=name, **kwargs):
+    def timed(inner, name):
+        def run(*args, **kwargs):
             t0 = time.perf_counter()
-            out = _inner(*args, **kwargs)
-            spent[_name] += time.perf_counter() - t0
+            out = inner(*args, **kwargs)
+            spent[name] += time.perf_counter() - t0
             return out
 
-        setattr(chain, name, timed)
+        return run
+
+    for name in STAGES[:-1]:
+        setattr(chain, name, timed(getattr(chain, name), name))
+    jpeg = im._jpeg_round_trip
+    im._jpeg_round_trip = timed(jpeg, "_jpeg_round_trip")
     total = 0.0
-    for _ in range(frames):
-        render()
-        t0 = time.perf_counter()
-        call()
-        total += time.perf_counter() - t0
+    try:
+        for _ in range(frames):
+            render()
+            t0 = time.perf_counter()
+            call()
+            total += time.perf_counter() - t0
+    finally:
+        im._jpeg_round_trip = jpeg
     out = {name: t / frames for name, t in spent.items()}
+    out["_isp"] -= out["_jpeg_round_trip"]  # (the ISP's time without the JPEG it calls)
     out["total"] = total / frames
     return out
 
@@ -173,15 +182,17 @@ def main() -> None:
         w, c = np.array(wall[f"all but {name}"]), np.array(cpu[f"all but {name}"])
         print(f"  {name:24s} {1e3 * np.median(w_all - w):6.1f} ms wall {100 * np.median((w_all - w) / w_render):5.0f}% "
               f"{1e3 * np.median(c_all - c):6.1f} ms CPU {100 * np.median((c_all - c) / c_render):5.0f}%")
-    labels = {"_optical_planes": "optics: sRGB->linear, haze, lighting, defocus",
+    labels = {"_optics": "optics: sRGB->linear, haze, lighting, defocus",
               "_sensor_maps": "sampling maps on their nodes (distortion, flow)",
-              "_remap": "remaps of the 4 Bayer lattices", "_expose": "sensor: electrons, noise, ADC",
-              "_assemble": "ISP: mosaic, demosaicing", "_compress": "JPEG (2 strips)"}
+              "_sampling_maps": "sampling map upsampled to every pixel",
+              "_sample_rows": "remap of the Bayer mosaic (stacked planes)",
+              "_expose": "sensor: electrons, noise, ADC, tone table",
+              "_isp": "ISP: demosaicing", "_jpeg_round_trip": "JPEG encode + decode"}
     print(f"\nstages of the all-on chain, 1 thread (mean over {args.rounds} frames, total {1e3 * stages['total']:.1f} ms):")
     for name in STAGES:
         print(f"  {labels[name]:50s} {1e3 * stages[name]:6.1f} ms")
     rest = stages["total"] - sum(stages[n] for n in STAGES)
-    print(f"  {'rest (tone table look-up, metering, validation)':50s} {1e3 * rest:6.1f} ms")
+    print(f"  {'rest (margins, metering, validation)':50s} {1e3 * rest:6.1f} ms")
     ratio = np.median(w_all / w_render)
     print(f"\nall sources on: chain / render = {100 * ratio:.0f} % of the render's wall time "
           f"(goal <= 25 %), {100 * np.median(c_all / c_render):.0f} % of its CPU time")

@@ -283,6 +283,71 @@ def test_worker_threads_do_not_change_the_image(approach):
     assert all(np.array_equal(images[i], images[i % 2]) for i in range(2, len(images)))
 
 
+def test_worker_threads_do_not_change_a_mono_or_an_ideal_sensor_image(approach):
+    """The other raw-plane layouts: a mono sensor (its grey JPEG coded whole
+    without threads, in strips with them) and no sensor model."""
+    rgb, depth_m, K, _, _ = approach
+    configs = (replace(im.IMAGING_PAPER_BENCH, compression="jpeg", motion_blur=True, rolling_shutter_line_s=30e-6),
+               replace(im.IMAGING_REALISTIC, sensor_model=False))
+    for cfg in configs:
+        images = []
+        for threads in (1, 2):
+            chain = im.ImageChain(cfg, width_px=W, height_px=H, rng=np.random.default_rng(4), threads=threads)
+            images.append(chain.apply(rgb, depth_m=depth_m, K=K, dist=DIST, rate_C_radps=MOTION["rate"],
+                                      vel_C_mps=MOTION["vel"], rng=np.random.default_rng(5)).image)
+            chain.close()
+        assert np.array_equal(images[0], images[1])
+
+
+def _bayer_optical(chain, rgb, depth_m, *, K, dist, rate, vel, exposure_s):
+    """The optical Bayer mosaic the chain samples (one remap of its stacked
+    colour planes), and each colour plane remapped on its own by the same
+    map at the sites of its colour (the reference)."""
+    optics = chain._optics(rgb, depth_m, K)
+    sampling, n, _ = chain._sampling(optics, K=K, dist=dist, depth=depth_m, w_C=rate, v_C=vel, exposure_s=exposure_s)
+    chain._wait(optics)
+    chain._fill_margins()
+    mosaic = np.empty((H, W), np.float32)
+    for rows in ((0, chain._half), (chain._half, H)):
+        chain._sample_rows(rows, chain._colour_planes(), [mosaic], sampling, n_samples=n, exposure_s=exposure_s)
+    maps, _, _ = chain._sensor_maps([im._ALL], K=K, dist=dist, depth=depth_m, w_C=rate, v_C=vel, exposure_s=exposure_s)
+    node, m0, flow = maps[im._ALL]
+    m = im._upsample(node, m0)
+    taus = [exposure_s * ((j + 0.5) / n - 0.5) for j in range(n)] if n > 1 else [0.0]
+    flow = im._upsample(node, flow) if n > 1 else 0.0
+    colour = np.array([[0, 1], [1, 2]])[np.arange(H)[:, None] % 2, np.arange(W) % 2]
+    reference = np.empty((H, W), np.float32)
+    for k, plane in enumerate(chain._colour_planes()):
+        samples = [cv2.remap(plane, np.ascontiguousarray(m - flow * tau, dtype=np.float32), None, cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REPLICATE) for tau in taus]
+        reference[colour == k] = np.mean(samples, axis=0)[colour == k]
+    return mosaic, reference, n
+
+
+@pytest.mark.parametrize("case", ["rolling shutter", "motion blur", "beyond the largest margin"])
+def test_bayer_mosaic_is_each_colour_plane_sampled_on_its_own(approach, monkeypatch, case):
+    """The mosaic's one remap of the stacked planes against a remap of each
+    plane: the same samples (to cv2.remap's 1/32 px), also where the map
+    reaches far beyond the image (its margins widened, or the rows clamped
+    to the largest margin)."""
+    rgb, depth_m, K, _, _ = approach
+    cfg = replace(im.IMAGING_REALISTIC, rolling_shutter_line_s=100e-6)
+    rate, vel, exposure_s = np.array([-0.4, -0.2, 0.3]), np.array([0.5, 1.0, 25.0]), 2e-5  # 40 px out of the image
+    if case == "motion blur":
+        exposure_s = 4e-3
+    if case == "beyond the largest margin":
+        monkeypatch.setattr(im, "_MAX_SOURCE_ROWS", 3 * (H + 2 * 40))
+    chain = im.ImageChain(cfg, width_px=W, height_px=H, rng=np.random.default_rng(0), threads=1)
+    mosaic, reference, n = _bayer_optical(chain, rgb, depth_m, K=K, dist=DIST, rate=rate, vel=vel,
+                                          exposure_s=exposure_s)
+    assert (n > 1) == (case == "motion blur")
+    assert chain._margin == (40 if case == "beyond the largest margin" else 64)
+    assert chain._clamp_rows == (case == "beyond the largest margin")
+    err = np.abs(mosaic - reference)
+    assert err.max() < 0.01 and err.mean() < 1e-5
+    assert np.abs(mosaic - cv2.GaussianBlur(reference, (0, 0), 3.0)).mean() > 1e-3  # (a comparison that can fail)
+
+
 # -------------------------------------------------------------- motion blur
 
 

@@ -24,8 +24,11 @@ pinhole geometry, 8-bit sRGB of albedo x irradiance, no noise. An
       capped by ``motion_blur_max_samples``, so samples are < 1 px apart and
       bilinear interpolation fills the gaps (none below 0.5 px: that box
       widens a 0.6 px defocus by < 3 %); each sample is one ``cv2.remap``
-      of only the colour plane the sensor samples there (one Bayer lattice
-      at a time). Sub-frame accumulation (re-rendering) would cost a render
+      of the whole Bayer mosaic, each site sampling only the colour plane
+      its filter passes: the planes are stacked in one array with margins
+      of copies of their edge rows (so that each keeps its own
+      BORDER_REPLICATE), and each site's map is shifted to the rows of its
+      plane. Sub-frame accumulation (re-rendering) would cost a render
       per sample; the remap samples are exact to first order in the
       exposure (the flow is taken constant along one streak: a 20 px arc
       at the corner of a roll differs from its chord by < 0.1 px).
@@ -67,15 +70,20 @@ its own noise-free optical image. The exposure is an output
 
 Random numbers: the fixed patterns (PRNU, DSNU) and the lighting field are
 drawn once, when the chain is made, from child streams of its generator
-(switching one source does not change another's pattern). Per frame, one
-integer per sensor lattice drawn from the frame's generator seeds OpenCV's
-generator (of the thread that draws), which draws that lattice's normal
-deviates (``cv2.randn`` is ~4x faster than numpy's at 1.25 Mpx): the same
-generator state gives the same image.
+(switching one source does not change another's pattern). Per frame, the
+frame's generator draws one integer per Bayer lattice (4), per colour plane
+(3, ``"rgb"``) or one (mono); they seed OpenCV's generator (of the thread
+that draws) for each noise block, a band of rows of a raw plane (four bands
+of the mosaic, or of the mono plane, two of each ``"rgb"`` plane; through a
+numpy ``SeedSequence`` of the integers where the counts differ), which draws
+that block's normal deviates in float32 (``cv2.randn`` is ~4x faster than
+numpy's at 1.25 Mpx): the same generator state gives the same image.
 
-Threads: the colour planes, the sensor's lattices and two strips of the
-JPEG are processed on ``threads`` worker threads (OpenCV releases the
-GIL); the image is the same, bit for bit, with any number.
+Threads: the colour planes, two halves of rows of the sampling and the
+sensor, and two strips of the ISP and the JPEG are processed on ``threads``
+worker threads (OpenCV releases the GIL); the image is the same, bit for
+bit, with any number (a strip is demosaiced from the rows the demosaicing
+reaches beyond it).
 
 Precision: ``cv2.remap`` rounds sampling positions to 1/32 px (so a sample
 is placed within 0.016 px); the sampling maps are interpolated to 0.004 px.
@@ -85,8 +93,8 @@ the ground). ``benchmarks/bench_imaging.py`` measures the cost.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
+import itertools
 import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -642,17 +650,26 @@ class ImagedFrame:
 
 #: Sensor sites: (row offset, column offset, step) of a lattice of pixels.
 _ALL = (0, 0, 1)
-#: RGGB Bayer mosaic: (colour plane, sites) of its four lattices.
-_BAYER_RGGB = ((0, (0, 0, 2)), (1, (0, 1, 2)), (1, (1, 0, 2)), (2, (1, 1, 2)))
+#: RGGB Bayer mosaic: the colour plane that each site of a 2 x 2 cell samples, by (row, column) parity.
+_BAYER_RGGB = ((0, 1), (1, 2))
+#: The remap source keeps this many rows (or a multiple) above and below each
+#: colour plane, copies of its edge rows (a Bayer mosaic is sampled from the
+#: stacked planes in one remap: BORDER_REPLICATE of each plane).
+_MARGIN_STEP_ROWS = 32
+#: cv2.remap holds sampling positions as 16-bit integers: the stacked planes stay below this many rows.
+_MAX_SOURCE_ROWS = 32000
 
 
-@dataclass(frozen=True)
-class _Lattice:
-    """Sensor pixels that sample one colour plane on one lattice of sites."""
+class _Done:
+    """A result computed at once: what a future's ``result()`` gives, without threads."""
 
-    raw: int  #: index of the raw plane (the mosaic, the mono plane, or R, G, B)
-    colour: int  #: index of the optical plane it samples
-    sites: tuple[int, int, int]  #: (row offset, column offset, step)
+    __slots__ = ("value",)
+
+    def __init__(self, value) -> None:
+        self.value = value
+
+    def result(self):
+        return self.value
 
 
 class ImageChain:
@@ -664,9 +681,9 @@ class ImageChain:
         width_px, height_px: image size (that of the renders; even).
         rng: draws the fixed patterns (PRNU, DSNU) and the lighting field,
             once, here.
-        threads: worker threads for the colour planes, the sensor's pixel
-            lattices and the JPEG strips (1: none). The image does not
-            depend on it, bit for bit.
+        threads: worker threads for the colour planes, the halves of the
+            remap, the sensor's row bands and the JPEG strips (1: none).
+            The image does not depend on it, bit for bit.
 
     Attributes ``prnu`` and ``dsnu_e`` (per raw plane, (H, W) float32: gain
     factor and offset [e-]) and ``lighting`` ((H, W) irradiance factor) are
@@ -685,34 +702,36 @@ class ImageChain:
             raise ValueError(f"ImageChain: threads must be an integer in 1..16, got {threads!r}")
         generator(rng)
         self.config = cfg = config
-        self.width_px = int(width_px)
-        self.height_px = int(height_px)
+        self.width_px = W = int(width_px)
+        self.height_px = H = int(height_px)
         self._threads = threads
         self._pool: ThreadPoolExecutor | None = None
         self._mono = cfg.sensor_model and cfg.colour_filter == "mono"
         self._bayer = cfg.sensor_model and cfg.colour_filter == "bayer"
-        if self._bayer:
-            self._lattices = tuple(_Lattice(0, c, s) for c, s in _BAYER_RGGB)
-        elif self._mono:
-            self._lattices = (_Lattice(0, 0, _ALL),)
-        else:  # three full planes ("rgb", or no sensor model)
-            self._lattices = tuple(_Lattice(c, c, _ALL) for c in range(3))
-        n_raw = 1 + max(lat.raw for lat in self._lattices)
+        # the optical (colour) planes, and what each raw plane samples: a colour
+        # plane at every site, or (None) the RGGB mosaic's plane at each site
+        self._n_colours = 1 if self._mono else 3
+        self._raw_colours: tuple = (None,) if self._bayer else (0,) if self._mono else (0, 1, 2)
+        n_raw = len(self._raw_colours)
+        # noise blocks (raw plane, first row, end row): row bands of a single raw plane, or the planes;
+        # the frame's generator draws one seed per Bayer lattice or colour plane (or one for mono)
+        edges = [2 * round(H * b / 8) for b in range(5)] if n_raw == 1 else [0, 2 * round(H / 4), H]
+        self._half = edges[len(edges) // 2]  # the phases' two halves of rows: rows < this, the rest
+        self._blocks = tuple((j, a, z) for j in range(n_raw) for a, z in itertools.pairwise(edges))
+        self._n_seeds = 4 if self._bayer else n_raw
         fpn_rng, light_rng = rng.spawn(2)
-        shape = (self.height_px, self.width_px)
+        shape = (H, W)
         self.prnu: tuple[np.ndarray, ...] | None = None
         self.dsnu_e: tuple[np.ndarray, ...] | None = None
         if cfg.sensor_model:
             self.prnu = tuple((1.0 + cfg.prnu_std * fpn_rng.standard_normal(shape)).astype(np.float32) for _ in range(n_raw))
             self.dsnu_e = tuple((cfg.dsnu_std_e * fpn_rng.standard_normal(shape)).astype(np.float32) for _ in range(n_raw))
-            self._prnu_lattice = [_lattice_of(self.prnu[lat.raw], lat.sites) for lat in self._lattices]
-            # DSNU as the ADC's per-pixel offset: DSNU / (e- per DN) + black + 1/2 (rounding)
-            dsnu = [_lattice_of(self.dsnu_e[lat.raw], lat.sites) for lat in self._lattices]
-            self._adc_offset = [cv2.addWeighted(d, 1.0 / cfg.electrons_per_dn, d, 0.0, cfg.black_level_dn + 0.5) for d in dsnu]
-            self._noise = [np.empty_like(p) for p in self._prnu_lattice]
+            # DSNU and the black level as the ADC's per-pixel offset [DN]
+            self._adc_offset = [cv2.addWeighted(d, 1.0 / cfg.electrons_per_dn, d, 0.0, float(cfg.black_level_dn))
+                                for d in self.dsnu_e]
         self.lighting: np.ndarray | None = None
         if cfg.lighting_field:
-            self.lighting = _lighting_field(cfg, self.width_px, self.height_px, light_rng)
+            self.lighting = _lighting_field(cfg, W, H, light_rng)
             self._lighting_minus_1 = self.lighting - np.float32(1.0)
         # airlight in the optical planes (linear)
         airlight = _srgb_decode(np.asarray(cfg.airlight_rgb, dtype=float) / 255.0)
@@ -724,6 +743,11 @@ class ImageChain:
         self._ray_cache: dict = {}
         self._tone_lut: tuple[float, np.ndarray] | None = None
         self._buffers: dict = {}
+        # the remap source: the colour planes stacked (with margins for the mosaic)
+        self._margin = _MARGIN_STEP_ROWS if self._bayer else 0
+        self._stack: np.ndarray | None = None
+        self._offsets: np.ndarray | None = None
+        self._clamp_rows = False
 
     # -- public ---------------------------------------------------------------
 
@@ -810,59 +834,69 @@ class ImageChain:
 
         if (cfg.haze or cfg.lighting_field or cfg.defocus_sigma_px > 0.0 or moving or d5 is not None
                 or cfg.sensor_model):
-            frame = self._form(rgb, depth_m=depth, K=K, dist=d5, w_C=w_C if moving else None, v_C=v_C,
-                               exposure_s=exposure_s, gain=gain, rng=rng)
-        else:  # compression only
-            frame = ImagedFrame(image=rgb, exposure_s=exposure_s, gain=gain, mean_level=math.nan,
-                                motion_samples=1, max_streak_px=0.0)
-        if cfg.compression != "none":
-            frame = dataclasses.replace(frame, image=self._compress(frame.image))
-        return frame
+            return self._form(rgb, depth_m=depth, K=K, dist=d5, w_C=w_C if moving else None, v_C=v_C,
+                              exposure_s=exposure_s, gain=gain, rng=rng)  # (compressed there)
+        # compression only
+        return ImagedFrame(image=self._compress(rgb), exposure_s=exposure_s, gain=gain, mean_level=math.nan,
+                           motion_samples=1, max_streak_px=0.0)
 
     def _form(self, rgb, *, depth_m, K, dist, w_C, v_C, exposure_s, gain, rng) -> ImagedFrame:
-        """Optics, sensor and ISP (``w_C`` None: no motion to draw)."""
+        """Optics, sensor, ISP and compression (``w_C`` None: no motion to
+        draw). In phases on the worker threads: the optics (the sampling maps
+        made meanwhile), then the sampling and the sensor in two halves of
+        rows, then the ISP and JPEG in two strips."""
         cfg = self.config
-        planes = self._optical_planes(rgb, depth_m, K)
+        H, W = self.height_px, self.width_px
+        halves = ((0, self._half), (self._half, H))
+        optics = self._optics(rgb, depth_m, K)
         if cfg.auto_exposure and self._next_exposure is None:
-            exposure_s, gain = self._first_exposure(planes)  # meters its own optical image
-        # where each lattice of sensor sites samples the render (module docstring)
-        site_sets = list(dict.fromkeys(lat.sites for lat in self._lattices))
-        maps, motion_samples, max_streak_px = None, 1, 0.0
-        if dist is not None or w_C is not None:
-            maps, motion_samples, max_streak_px = self._sensor_maps(
-                site_sets, K=K, dist=dist, depth=depth_m, w_C=w_C, v_C=v_C, exposure_s=exposure_s)
-
-        def sample(sites) -> dict:
-            colours = [lat.colour for lat in self._lattices if lat.sites == sites]
-            if maps is None:  # the sensor samples the pinhole image at its pixel centres
-                return {c: _lattice_of(planes[c], sites) for c in colours}
-            source = planes[colours[0]] if len(colours) == 1 else cv2.merge([planes[c] for c in colours])
-            out = self._remap(source, maps[sites], n_samples=motion_samples, exposure_s=exposure_s)
-            return dict(zip(colours, [out] if len(colours) == 1 else cv2.split(out)))
-
-        sampled = {}
-        for sites, values in zip(site_sets, self._map(sample, site_sets)):
-            sampled.update({(c, sites): v for c, v in values.items()})
-        optical = [sampled[lat.colour, lat.sites] for lat in self._lattices]
+            self._wait(optics)
+            exposure_s, gain = self._first_exposure(self._colour_planes())  # meters its own optical image
+        # where the sensor's sites sample the render (module docstring)
+        sampling, motion_samples, max_streak_px = self._sampling(optics, K=K, dist=dist, depth=depth_m, w_C=w_C,
+                                                                 v_C=v_C, exposure_s=exposure_s)
+        self._wait(optics)
+        planes = self._colour_planes()
+        if sampling is not None and self._bayer:
+            self._fill_margins()
+        optical = ([self._buffer(("optical", j), (H, W)) for j in range(len(self._raw_colours))]
+                   if sampling is not None or self._bayer else [planes[c] for c in self._raw_colours])
         raw_lattices = ()
         if cfg.sensor_model:
-            seeds = [int(x) for x in rng.integers(0, 2**31 - 1, len(self._lattices))]
+            seeds = [int(x) for x in rng.integers(0, 2**31 - 1, self._n_seeds)]
+            if len(seeds) != len(self._blocks):  # a seed per noise block from them
+                seeds = [int(x) & 0x7FFFFFFF for x in np.random.SeedSequence(seeds).generate_state(len(self._blocks))]
             self._tone_table(gain)
+            dn = [np.empty((H, W), np.uint16) for _ in self._raw_colours]  # the frame's raw data
+            toned = [self._buffer(("toned", j), (H, W), np.uint8) for j in range(len(self._raw_colours))]
 
-            def sense(i: int):
-                dn = self._expose(i, optical[i], exposure_s=exposure_s, seed=seeds[i])
-                toned = np.take(self._tone_lut[1], dn, out=self._buffer(("toned", i), dn.shape, np.uint8))
-                return dn, toned, cv2.mean(dn)[0]
+            def lane(rows: tuple[int, int]) -> float:
+                self._sample_rows(rows, planes, optical, sampling, n_samples=motion_samples, exposure_s=exposure_s)
+                total = 0.0
+                for b, (j, r0, r1) in enumerate(self._blocks):
+                    if rows[0] <= r0 < rows[1]:
+                        total += self._expose(b, optical[j][r0:r1], raw=j, rows=(r0, r1), dn=dn[j][r0:r1],
+                                              toned=toned[j][r0:r1], exposure_s=exposure_s, seed=seeds[b])
+                return total
 
-            results = self._map(sense, range(len(self._lattices)))
+            dn_sum = math.fsum(self._map(lane, halves))
             black = cfg.black_level_dn
-            raw_level = (float(np.mean([r[2] for r in results])) - black) / (cfg.adc_max_dn - black)
-            image = self._assemble([r[1] for r in results])
-            raw_lattices = self._raw_lattices([r[0] for r in results])
+            raw_level = (dn_sum / (len(dn) * H * W) - black) / (cfg.adc_max_dn - black)
+            image = self._isp(toned)
+            raw_lattices = tuple(((0, 0, 1, d),) for d in dn)
         else:  # an ideal sensor: the optical image, encoded as the render was
-            mean = float(np.mean([cv2.mean(p)[0] for p in optical]))
+            image = np.empty((H, W, 3), np.uint8)
+
+            def lane(rows: tuple[int, int]) -> float:
+                r0, r1 = rows
+                self._sample_rows(rows, planes, optical, sampling, n_samples=motion_samples, exposure_s=exposure_s)
+                cv2.merge([np.take(_LINEAR16_TO_SRGB, _to_index16(p[r0:r1])) for p in optical], dst=image[r0:r1])
+                return math.fsum(cv2.sumElems(p[r0:r1])[0] for p in optical)
+
+            mean = math.fsum(self._map(lane, halves)) / (len(optical) * H * W)
             raw_level = min(self._level_per_exposure(mean) * exposure_s, 1.0)
-            image = cv2.merge(self._map(lambda p: np.take(_LINEAR16_TO_SRGB, _to_index16(p)), optical))
+            if cfg.compression != "none":
+                image = self._compress(image)
         level = raw_level * gain
         if cfg.auto_exposure:
             self._next_exposure = self._exposure_after(level, exposure_s, gain)
@@ -871,14 +905,24 @@ class ImageChain:
 
     # -- threads --------------------------------------------------------------
 
+    def _submit(self, fn, items) -> list:
+        """Start ``fn(x)`` for each of ``items`` on the worker threads (with
+        one thread: run them now); :meth:`_wait` collects the results."""
+        items = list(items)
+        if self._threads == 1:
+            return [_Done(fn(x)) for x in items]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=self._threads, thread_name_prefix="imaging")
+        return [self._pool.submit(fn, x) for x in items]
+
+    @staticmethod
+    def _wait(pending: list) -> list:
+        return [p.result() for p in pending]
+
     def _map(self, fn, items) -> list:
         """``[fn(x) for x in items]``, on the worker threads when there are several."""
         items = list(items)
-        if self._threads == 1 or len(items) < 2:
-            return [fn(x) for x in items]
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=self._threads, thread_name_prefix="imaging")
-        return list(self._pool.map(fn, items))
+        return [fn(x) for x in items] if len(items) < 2 else self._wait(self._submit(fn, items))
 
     # -- exposure ---------------------------------------------------------------
 
@@ -927,62 +971,104 @@ class ImageChain:
 
     # -- optics -----------------------------------------------------------------
 
-    def _ray_factor(self, K: np.ndarray) -> np.ndarray:
-        """Range / depth of each render pixel, sqrt(1 + x^2 + y^2), cached per K."""
+    def _haze_exponent(self, K: np.ndarray) -> np.ndarray:
+        """``-3.912 / V x range / depth`` of each render pixel, range / depth =
+        sqrt(1 + x^2 + y^2) (float32), cached per K."""
         key = K.tobytes()
         if key not in self._ray_cache:
-            x = (np.arange(self.width_px) - K[0, 2]) / K[0, 0]
-            y = (np.arange(self.height_px) - K[1, 2]) / K[1, 1]
-            self._ray_cache = {key: np.sqrt(np.add.outer(1.0 + y * y, x * x)).astype(np.float32)}
+            x = ((np.arange(self.width_px) - K[0, 2]) / K[0, 0]).astype(np.float32)
+            y = ((np.arange(self.height_px) - K[1, 2]) / K[1, 1]).astype(np.float32)
+            e = np.add.outer(np.float32(1.0) + y * y, x * x)
+            cv2.sqrt(e, dst=e)
+            e *= np.float32(-KOSCHMIEDER / (self.config.haze_visibility_km * 1e3))
+            self._ray_cache = {key: e}
         return self._ray_cache[key]
 
-    def _optical_planes(self, rgb, depth, K) -> list[np.ndarray]:
-        """The render in linear light (R, G, B, or the luminance for a mono
-        sensor) through haze, ``L t E + A (1 - t)`` (t the transmission, E
-        the lighting field, A the airlight), and defocus. Work arrays of
-        the chain (overwritten by the next frame)."""
+    def _colour_planes(self) -> list[np.ndarray]:
+        """The optical planes (R, G, B, or the luminance), (H, W) float32 views
+        of the remap source: the planes stacked with ``_margin`` rows above
+        and below each."""
+        H, W, M = self.height_px, self.width_px, self._margin
+        if self._stack is None:
+            self._stack = np.empty((self._n_colours * (H + 2 * M), W), np.float32)
+        return [self._stack[k * (H + 2 * M) + M:k * (H + 2 * M) + M + H] for k in range(self._n_colours)]
+
+    def _optics(self, rgb, depth, K) -> list:
+        """Start the optics on the worker threads: the render in linear light
+        (R, G, B, or the luminance for a mono sensor) through haze, ``L t E +
+        A (1 - t)`` (t the transmission, E the lighting field, A the
+        airlight), and defocus, into :meth:`_colour_planes` (overwritten by
+        the next frame). First the channels and the haze and lighting
+        factors in two halves of rows, then the planes, one a task (the third
+        in this thread); without defocus each in two halves of rows. Returns
+        the pending tasks (:meth:`_wait`)."""
         cfg = self.config
-        shape = (self.height_px, self.width_px)
+        H, W = self.height_px, self.width_px
+        shape = (H, W)
         buf = self._buffer
-        factor = airlight_weight = ground = None
-        if depth is not None and (cfg.haze or cfg.lighting_field):  # 1 where there is geometry, 0 for the sky
-            ground = cv2.threshold(depth, 0.0, 1.0, cv2.THRESH_BINARY, dst=buf("ground", shape))[1]
-        if cfg.haze:
-            # t = exp(-3.912 d / V), range d = Z sqrt(1 + x^2 + y^2); t = 0 for the sky (infinitely far)
-            t = buf("transmission", shape)
-            cv2.multiply(depth, self._ray_factor(K), dst=t, scale=-KOSCHMIEDER / (cfg.haze_visibility_km * 1e3))
-            cv2.multiply(cv2.exp(t, dst=t), ground, dst=t)
-            airlight_weight = cv2.addWeighted(t, -1.0, t, 0.0, 1.0, dst=buf("1 - t", shape))
-            factor = t
-        if cfg.lighting_field:
-            if factor is not None:
-                cv2.multiply(factor, self.lighting, dst=factor)  # the sky has t = 0 already
+        halves = ((0, self._half), (self._half, H))
+        channels = [buf(("channel", c), shape, np.uint8) for c in range(3)]
+        haze, lighting = cfg.haze, cfg.lighting_field
+        factor = weight = None
+        if haze:
+            factor, weight = buf("transmission", shape), buf("1 - t", shape)
+        elif lighting:
+            factor = self.lighting if depth is None else buf("factor", shape)
+        exponent = self._haze_exponent(K) if haze else None
+
+        def prepare(rows: tuple[int, int]) -> None:
+            r0, r1 = rows
+            cv2.split(rgb[r0:r1], [ch[r0:r1] for ch in channels])
+            if factor is None or factor is self.lighting:
+                return
+            d = depth[r0:r1]
+            ground = None
+            if cv2.minMaxLoc(d)[0] <= 0.0:  # there is sky (depth 0): 1 where there is geometry, 0 for the sky
+                ground = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY, dst=buf(("ground", r0), d.shape))[1]
+            f = factor[r0:r1]
+            if haze:
+                # t = exp(-3.912 d / V), range d = Z sqrt(1 + x^2 + y^2); t = 0 for the sky (infinitely far)
+                cv2.exp(cv2.multiply(d, exponent[r0:r1], dst=f), dst=f)
+                if ground is not None:
+                    cv2.multiply(f, ground, dst=f)
+                cv2.addWeighted(f, -1.0, f, 0.0, 1.0, dst=weight[r0:r1])
+                if lighting:
+                    cv2.multiply(f, self.lighting[r0:r1], dst=f)  # the sky has t = 0 already
             elif ground is not None:  # shadows fall on the ground, not on the sky: 1 + (E - 1) [depth > 0]
-                factor = cv2.multiply(self._lighting_minus_1, ground, dst=buf("factor", shape))
-                cv2.add(factor, 1.0, dst=factor)
+                cv2.add(cv2.multiply(self._lighting_minus_1[r0:r1], ground, dst=f), 1.0, dst=f)
             else:
-                factor = self.lighting
-        r = max(1, math.ceil(3.0 * cfg.defocus_sigma_px))
+                f[...] = self.lighting[r0:r1]
 
-        def optics(c: int, p: np.ndarray) -> np.ndarray:
+        blur = cfg.defocus_sigma_px > 0.0
+        r = max(1, math.ceil(3.0 * cfg.defocus_sigma_px)) if blur else 0
+        planes = self._colour_planes()
+
+        def plane(job: tuple[int, tuple[int, int]]) -> None:  # rows r0:r1 of colour plane c (all if blurred)
+            c, (r0, r1) = job
+            if self._mono:
+                lin = [cv2.LUT(channels[k][r0:r1], _SRGB_TO_LINEAR, dst=buf(("linear", k, r0), (r1 - r0, W)))
+                       for k in range(3)]
+                p = cv2.addWeighted(lin[0], _LUMA_RGB[0], lin[1], _LUMA_RGB[1], 0.0, dst=lin[0])
+                p = cv2.addWeighted(p, 1.0, lin[2], _LUMA_RGB[2], 0.0, dst=lin[1] if blur else planes[0][r0:r1])
+            else:
+                p = cv2.LUT(channels[c][r0:r1], _SRGB_TO_LINEAR,
+                            dst=buf(("linear", c, r0), (r1 - r0, W)) if blur else planes[c][r0:r1])
             if factor is not None:
-                cv2.multiply(p, factor, dst=p)
-                if airlight_weight is not None:
-                    cv2.scaleAdd(airlight_weight, self._airlight[c], p, dst=p)
-            if cfg.defocus_sigma_px > 0.0:
-                p = cv2.GaussianBlur(p, (2 * r + 1, 2 * r + 1), cfg.defocus_sigma_px, dst=buf(("defocused", c), shape),
-                                     borderType=cv2.BORDER_REPLICATE)
-            return p
+                cv2.multiply(p, factor[r0:r1], dst=p)
+                if weight is not None:
+                    cv2.scaleAdd(weight[r0:r1], self._airlight[c], p, dst=p)
+            if blur:
+                cv2.GaussianBlur(p, (2 * r + 1, 2 * r + 1), cfg.defocus_sigma_px, dst=planes[c],
+                                 borderType=cv2.BORDER_REPLICATE)
 
-        def linear(c: int) -> np.ndarray:
-            channel = cv2.extractChannel(rgb, c, dst=buf(("channel", c), shape, np.uint8))
-            return cv2.LUT(channel, _SRGB_TO_LINEAR, dst=buf(("linear", c), shape))
-
+        self._map(prepare, halves)
+        if not blur:
+            return self._submit(plane, [(c, h) for c in range(self._n_colours) for h in halves])
+        pending = self._submit(plane, [(c, (0, H)) for c in range(self._n_colours - 1)])
         if self._mono:
-            lin = [linear(c) for c in range(3)]
-            luma = cv2.addWeighted(lin[0], _LUMA_RGB[0], lin[1], _LUMA_RGB[1], 0.0, dst=buf("luma", shape))
-            return [optics(0, cv2.addWeighted(luma, 1.0, lin[2], _LUMA_RGB[2], 0.0, dst=luma))]
-        return self._map(lambda c: optics(c, linear(c)), range(3))
+            return self._submit(plane, [(0, (0, H))])
+        pending.append(_Done(plane((2, (0, H)))))  # the third plane here, meanwhile
+        return pending
 
     def _buffer(self, key, shape: tuple[int, ...], dtype=np.float32) -> np.ndarray:
         """A work array of the chain, kept from frame to frame: OpenCV writes
@@ -1109,66 +1195,189 @@ class ImageChain:
                 a[i] = 2.0 * a[i - 1] - a[i - 2]
         return np.maximum(inv_z, 0.0)
 
-    def _remap(self, source: np.ndarray, spec, *, n_samples: int, exposure_s: float) -> np.ndarray:
-        """Sample ``source`` (the render's plane(s)) at one lattice of sensor
-        sites: the mean of the bilinear samples at ``m0 - F t_j`` over the
-        exposure times t_j (midpoint rule). A work array of the chain."""
-        node, m0, flow = spec
-        sites = node["sites"]
-        out = self._buffer(("sampled", sites), node["shape"] + source.shape[2:])
+    def _sampling(self, optics: list, *, K, dist, depth, w_C, v_C, exposure_s: float) -> tuple:
+        """The sensor's sampling maps (:meth:`_sampling_maps`; None: the
+        pinhole image at the pixel centres), the samples along the streak and
+        the longest streak [px]; for a Bayer mosaic the margins of the
+        stacked planes widened first if the maps reach beyond them (after
+        the ``optics`` tasks, whose planes are copied)."""
+        if dist is None and w_C is None:
+            return None, 1, 0.0
+        maps, n_samples, streak_px = self._sensor_maps([_ALL], K=K, dist=dist, depth=depth, w_C=w_C, v_C=v_C,
+                                                       exposure_s=exposure_s)
+        if maps is None:
+            return None, n_samples, streak_px
+        spec = maps[_ALL]
+        if self._bayer:
+            need = self._margin_needed(spec, n_samples=n_samples, exposure_s=exposure_s)
+            if need > self._margin:
+                self._wait(optics)
+                self._widen_margin(need)
+            self._clamp_rows = need > self._margin
+        return self._sampling_maps(spec, n_samples=n_samples), n_samples, streak_px
 
-        def remap(m: np.ndarray, dst: np.ndarray) -> np.ndarray:
-            return cv2.remap(source, m, None, cv2.INTER_LINEAR, dst=dst, borderMode=cv2.BORDER_REPLICATE)
+    def _fill_margins(self) -> None:
+        """The margins of the stacked planes: copies of each plane's edge rows."""
+        H, M, s = self.height_px, self._margin, self._stack
+        for k in range(self._n_colours):
+            top = k * (H + 2 * M) + M
+            s[top - M:top] = s[top]
+            s[top + H:top + H + M] = s[top + H - 1]
+
+    def _margin_needed(self, spec, *, n_samples: int, exposure_s: float) -> float:
+        """Rows beyond the image that the map samples (+ 2): the maps are
+        bilinear in their nodes, so the nodes bound them."""
+        _, m0, flow = spec
+        y = m0[..., 1]
+        reach = np.abs(flow[..., 1]) * (exposure_s / 2.0) if flow is not None and n_samples > 1 else 0.0
+        return max(0.0, -float(np.min(y - reach)), float(np.max(y + reach)) - (self.height_px - 1)) + 2.0
+
+    def _widen_margin(self, need: float) -> None:
+        """Margins of at least ``need`` rows for the stacked planes (a new
+        stack, the planes copied), up to the largest that cv2.remap
+        addresses (beyond it :meth:`_sampling_maps` clamps the sampled rows
+        to the margins)."""
+        limit = (_MAX_SOURCE_ROWS // self._n_colours - self.height_px) // 2
+        margin = min(limit, _MARGIN_STEP_ROWS * math.ceil(need / _MARGIN_STEP_ROWS))
+        if margin > self._margin:
+            planes = self._colour_planes()
+            self._margin, self._stack, self._offsets = margin, None, None
+            for p, q in zip(planes, self._colour_planes()):
+                q[...] = p
+
+    def _bayer_offsets(self) -> np.ndarray:
+        """(H, W) float32: the first row, in the stacked planes, of the colour
+        plane that each site samples (for the current margins)."""
+        if self._offsets is None:
+            H, W, M = self.height_px, self.width_px, self._margin
+            off = np.empty((H, W), np.float32)
+            for r, colours in enumerate(_BAYER_RGGB):
+                for c, colour in enumerate(colours):
+                    off[r::2, c::2] = colour * (H + 2 * M) + M
+            self._offsets = off
+        return self._offsets
+
+    def _upsampled_xy(self, node: dict, field: np.ndarray, name) -> tuple[np.ndarray, np.ndarray]:
+        """The two components of a (ny, nx, 2) node field upsampled to the
+        sites ((H, W) float32 views of work arrays, as :func:`_upsample`)."""
+        return tuple(_upsample(node, np.ascontiguousarray(field[..., k]),
+                               out=self._buffer((name, k), _upsampled_shape(node, field)[:2]))
+                     for k in range(2))
+
+    def _sampling_maps(self, spec, *, n_samples: int) -> tuple:
+        """The sensor's sampling map at the render instant (x, y: (H, W)
+        float32; for a Bayer mosaic, y in the stacked planes) and, for a
+        motion streak, the flow (x, y) [px/s] (else None); the map of work
+        arrays, or cached when static."""
+        node, m0, flow = spec
+        H = self.height_px
+        offsets = self._bayer_offsets() if self._bayer else None
+        clamp = offsets is not None and self._clamp_rows
+        margin = self._margin
+
+        def into_stack(y: np.ndarray) -> np.ndarray:  # (in place) rows of the stacked planes
+            if clamp:  # rows beyond the margins onto their last one: the same values (BORDER_REPLICATE)
+                np.clip(y, 1.0 - margin, H + margin - 2.0, out=y)
+            if offsets is not None:
+                cv2.add(y, offsets, dst=y)
+            return y
 
         if flow is None:  # a static map: upsampled once
-            if "map" not in node:
-                node["map"] = np.ascontiguousarray(_upsample(node, m0))
-            return remap(node["map"], out)
-        m0 = _upsample(node, m0, out=self._buffer(("m0", sites), _upsampled_shape(node, m0)))
+            key = ("map", None if offsets is None else margin)
+            if key not in node:
+                x, y = (np.ascontiguousarray(v) for v in self._upsampled_xy(node, m0, "m0"))
+                node[key] = (x, into_stack(y))
+            return node[key], None, None
+        x, y = self._upsampled_xy(node, m0, "m0")
         if n_samples == 1:
-            return remap(m0, out)
-        flow = _upsample(node, flow, out=self._buffer(("flow", sites), _upsampled_shape(node, flow)))
-        m = self._buffer(("map", sites), m0.shape)
-        sample = self._buffer(("sample", sites), out.shape)
+            return (x, into_stack(y)), None, None
+        flow = self._upsampled_xy(node, flow, "flow")
+        if not clamp:  # the samples' rows shifted into the stack with the map's (the flow is the same)
+            return (x, into_stack(y)), flow, (None, False, margin)
+        return (x, y), flow, (offsets, clamp, margin)
+
+    def _sample_rows(self, rows: tuple[int, int], planes: list[np.ndarray], optical: list[np.ndarray], sampling,
+                     *, n_samples: int, exposure_s: float) -> None:
+        """Rows ``r0:r1`` of the optical image at the sensor's sites, into
+        ``optical`` (per raw plane): the pinhole image at the pixel centres
+        (``sampling`` None), or the mean of the bilinear samples at ``m0 - F
+        t_j`` over the exposure times t_j (midpoint rule) -- for a Bayer
+        mosaic one remap of the stacked colour planes, each site's map
+        shifted to the rows of the plane it samples (their margins of edge
+        rows keep each plane's BORDER_REPLICATE)."""
+        r0, r1 = rows
+        if sampling is None:
+            if self._bayer:
+                mosaic = optical[0]
+                for r, colours in enumerate(_BAYER_RGGB):
+                    for c, colour in enumerate(colours):
+                        mosaic[r0 + r:r1:2, c::2] = planes[colour][r0 + r:r1:2, c::2]
+            return
+        (mx, my), flow, stacking = sampling
+        mx, my = mx[r0:r1], my[r0:r1]
+        sources = [self._stack] if self._bayer else [planes[c] for c in self._raw_colours]
+
+        def remap(src: np.ndarray, x: np.ndarray, y: np.ndarray, dst: np.ndarray) -> np.ndarray:
+            return cv2.remap(src, x, y, cv2.INTER_LINEAR, dst=dst, borderMode=cv2.BORDER_REPLICATE)
+
+        if flow is None:
+            for src, out in zip(sources, optical):
+                remap(src, mx, my, out[r0:r1])
+            return
+        (fx, fy), (offsets, clamp, margin) = flow, stacking
+        fx, fy = fx[r0:r1], fy[r0:r1]
+        H = self.height_px
+        sx, sy = (self._buffer(("map", k, r0), mx.shape) for k in range(2))
+        sample = self._buffer(("sample", r0), mx.shape)
         for j in range(n_samples):
             # the scene point seen at q at the render instant is at q + F t_j at t_j
             tau = exposure_s * ((j + 0.5) / n_samples - 0.5)
-            cv2.scaleAdd(flow, -tau, m0, dst=m)
-            if j == 0:
-                remap(m, out)
-            else:
-                cv2.add(out, remap(m, sample), dst=out)
-        return cv2.multiply(out, 1.0 / n_samples, dst=out)
+            cv2.scaleAdd(fx, -tau, mx, dst=sx)
+            cv2.scaleAdd(fy, -tau, my, dst=sy)
+            if clamp:
+                np.clip(sy, 1.0 - margin, H + margin - 2.0, out=sy)
+            if offsets is not None:
+                cv2.add(sy, offsets[r0:r1], dst=sy)
+            for src, out in zip(sources, optical):
+                if j == 0:
+                    remap(src, sx, sy, out[r0:r1])
+                else:
+                    cv2.add(out[r0:r1], remap(src, sx, sy, sample), dst=out[r0:r1])
+        for out in optical:
+            cv2.multiply(out[r0:r1], 1.0 / n_samples, dst=out[r0:r1])
 
     # -- sensor and ISP -----------------------------------------------------------
 
-    def _expose(self, i: int, optical: np.ndarray, *, exposure_s: float, seed: int) -> np.ndarray:
-        """Optical image (linear) of lattice ``i`` -> ADC output (uint16)."""
+    def _expose(self, b: int, optical: np.ndarray, *, raw: int, rows: tuple[int, int], dn: np.ndarray,
+                toned: np.ndarray, exposure_s: float, seed: int) -> float:
+        """Optical image (linear) of noise block ``b`` (rows of raw plane
+        ``raw``) -> ADC output (into ``dn``, uint16) and its tone-mapped 8 bit
+        (into ``toned``); returns the sum of the DN. In DN units: signal
+        ``S = linear x white rate x exposure x PRNU / (e- per DN)``, noise
+        ``sqrt(S / (e- per DN) + (dark + read^2) / (e- per DN)^2) xi``."""
         cfg = self.config
-        # mean electrons of the signal: linear x white rate x exposure x PRNU
-        signal_e = cv2.multiply(optical, self._prnu_lattice[i], dst=self._buffer(("signal", i), optical.shape),
-                                scale=cfg.white_electron_rate_per_s * exposure_s)
+        r0, r1 = rows
+        dn_per_e = 1.0 / cfg.electrons_per_dn
         dark_e = cfg.dark_current_e_per_s * exposure_s
+        # mean signal [DN]: linear x white rate x exposure x PRNU
+        signal = cv2.multiply(optical, self.prnu[raw][r0:r1], dst=self._buffer(("signal", b), optical.shape),
+                              scale=cfg.white_electron_rate_per_s * exposure_s * dn_per_e)
         # shot noise (of signal and dark charge) and read noise: one Gaussian
-        # of variance mean + read^2 (the mean is >= 0)
-        xi = self._noise[i]
+        # of variance mean + read^2 [e-^2] (the mean is >= 0)
+        noise = self._buffer(("noise", b), optical.shape)
         cv2.setRNGSeed(seed)  # OpenCV's generator of this thread
-        cv2.randn(xi, 0.0, 1.0)
-        e = self._buffer(("electrons", i), optical.shape)
-        cv2.add(signal_e, dark_e + cfg.read_noise_e**2, dst=e)
-        cv2.multiply(cv2.sqrt(e, dst=e), xi, dst=e)  # the noise
+        cv2.randn(noise, 0.0, 1.0)
+        sigma = cv2.addWeighted(signal, dn_per_e, signal, 0.0, (dark_e + cfg.read_noise_e**2) * dn_per_e**2,
+                                dst=self._buffer(("sigma", b), optical.shape))
+        cv2.accumulateProduct(cv2.sqrt(sigma, dst=sigma), noise, signal)  # signal + noise
         # ADC: round(black + (signal + dark + noise + DSNU) / (e- per DN)), clipped
         # to 0..max (the full well maps to the ADC's maximum: the full-well clip)
-        dn_per_e = 1.0 / cfg.electrons_per_dn
-        cv2.addWeighted(signal_e, dn_per_e, e, dn_per_e, dark_e * dn_per_e, dst=e)
-        cv2.add(e, self._adc_offset[i], dst=e)
-        return cv2.min(cv2.max(e, 0.0, dst=e), cfg.adc_max_dn + 0.5, dst=e).astype(np.uint16)
-
-    def _raw_lattices(self, dn: list[np.ndarray]) -> tuple:
-        by_raw: dict = {}
-        for lat, d in zip(self._lattices, dn):
-            by_raw.setdefault(lat.raw, []).append((*lat.sites, d))
-        return tuple(tuple(v) for _, v in sorted(by_raw.items()))
+        cv2.addWeighted(signal, 1.0, self._adc_offset[raw][r0:r1], 1.0, dark_e * dn_per_e, dst=dn,
+                        dtype=cv2.CV_16U)  # rounded, >= 0
+        if cfg.adc_max_dn < 65535:
+            cv2.min(dn, cfg.adc_max_dn, dst=dn)
+        np.take(self._tone_lut[1], dn, out=toned, mode="clip")
+        return cv2.sumElems(dn)[0]
 
     def _tone_table(self, gain: float) -> None:
         """ISP table DN -> 8 bit: black level, gain, tone curve (cached per gain)."""
@@ -1178,32 +1387,56 @@ class ImageChain:
             signal = gain * (np.arange(cfg.adc_max_dn + 1, dtype=float) - black) / (cfg.adc_max_dn - black)
             self._tone_lut = (gain, np.round(_tone(signal, cfg.tone_curve) * 255.0).astype(np.uint8))
 
-    def _assemble(self, toned: list[np.ndarray]) -> np.ndarray:
-        """8-bit lattices -> RGB image: demosaicing (Bayer), grey (mono) or the three planes."""
-        if self._bayer:
-            mosaic = self._buffer("mosaic", (self.height_px, self.width_px), np.uint8)
-            for lat, t in zip(self._lattices, toned):
-                r0, c0, step = lat.sites
-                mosaic[r0::step, c0::step] = t
-            return cv2.cvtColor(mosaic, cv2.COLOR_BayerRGGB2RGB_EA)
-        return cv2.cvtColor(toned[0], cv2.COLOR_GRAY2RGB) if self._mono else cv2.merge(toned)
+    def _isp(self, toned: list[np.ndarray]) -> np.ndarray:
+        """8-bit raw planes -> RGB image: demosaicing (Bayer), grey (mono) or
+        the three planes, then the JPEG round trip; with worker threads in
+        two horizontal strips (see :meth:`_compress`), each demosaiced from
+        4 more rows on each side (the same values as demosaicing the whole)."""
+        cfg = self.config
+        H, W = self.height_px, self.width_px
+        if cfg.compression == "none":
+            if self._bayer:
+                return cv2.cvtColor(toned[0], cv2.COLOR_BayerRGGB2RGB_EA)
+            return cv2.cvtColor(toned[0], cv2.COLOR_GRAY2RGB) if self._mono else cv2.merge(toned)
+
+        def strip(rows: tuple[int, int]) -> np.ndarray:
+            r0, r1 = rows
+            if self._bayer:
+                a, b = max(0, r0 - 4), min(H, r1 + 4)
+                bgr = cv2.cvtColor(toned[0][a:b], cv2.COLOR_BayerRGGB2BGR_EA,
+                                   dst=self._buffer(("bgr", r0), (b - a, W, 3), np.uint8))
+                image = bgr[r0 - a:r1 - a]
+            elif self._mono:
+                image = toned[0][r0:r1]
+            else:
+                image = cv2.merge([t[r0:r1] for t in toned[::-1]],
+                                  dst=self._buffer(("bgr", r0), (r1 - r0, W, 3), np.uint8))
+            return _jpeg_round_trip(image, codec=cfg.compression, quality=cfg.compression_quality)
+
+        out = self._map(strip, self._strips())
+        return out[0] if len(out) == 1 else np.concatenate(out, axis=0)
+
+    def _strips(self) -> tuple:
+        """Rows of the JPEG strips: two cut at an MCU boundary; the whole
+        image without worker threads where that codes the same (4:2:2 chroma,
+        grey), or below 32 rows."""
+        cut = (self.height_px // 2) // 16 * 16
+        if cut == 0 or self._threads == 1 and (self._mono or self.config.compression == "jpeg"):
+            return ((0, self.height_px),)
+        return ((0, cut), (cut, self.height_px))
 
     def _compress(self, image: np.ndarray) -> np.ndarray:
-        """JPEG round trip in two horizontal strips (coded in parallel) cut
-        at an MCU boundary: the DCT blocks are those of the whole image; with
-        4:2:0 chroma the decoder's vertical chroma interpolation differs in
-        the two rows at the cut."""
+        """JPEG round trip of an RGB image, in the strips of :meth:`_strips`
+        (coded in parallel): the DCT blocks are those of the whole image,
+        and with 4:2:2 chroma or grey the image is the same bit for bit as
+        coded whole; with 4:2:0 chroma the decoder's vertical chroma
+        interpolation differs in the two rows at the cut (so 4:2:0 is always
+        coded in the two strips)."""
         cfg = self.config
-        cut = (self.height_px // 2) // 16 * 16
-        strips = [image[:cut], image[cut:]]
-        out = self._map(lambda s: _jpeg_round_trip(s, cfg.compression, cfg.compression_quality, grey=self._mono), strips)
-        return np.concatenate(out, axis=0)
-
-
-def _lattice_of(a: np.ndarray, sites) -> np.ndarray:
-    """The sites' values of an (H, W) array, contiguous (no copy for all sites)."""
-    r0, c0, step = sites
-    return a if step == 1 else np.ascontiguousarray(a[r0::step, c0::step])
+        bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+        out = self._map(lambda rows: _jpeg_round_trip(bgr[rows[0]:rows[1]], codec=cfg.compression,
+                                                      quality=cfg.compression_quality), self._strips())
+        return out[0] if len(out) == 1 else np.concatenate(out, axis=0)
 
 
 def _n_samples(streak_px: float, cap: int) -> int:
@@ -1246,15 +1479,17 @@ def _lighting_field(cfg: ImagingConfig, width_px: int, height_px: int, rng: np.r
     return np.ascontiguousarray(field)
 
 
-def _jpeg_round_trip(image: np.ndarray, codec: str, quality: int, *, grey: bool) -> np.ndarray:
-    """JPEG encode and decode (``cv2.imencode`` wants BGR: the channels are
-    swapped for it); a grey image is coded as one channel."""
-    if grey:
-        ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(image[..., 0]), [cv2.IMWRITE_JPEG_QUALITY, quality])
+def _jpeg_round_trip(image: np.ndarray, *, codec: str, quality: int) -> np.ndarray:
+    """JPEG encode and decode of a BGR image (what ``cv2.imencode`` takes)
+    or of a grey one (2-D, coded as one channel) -> RGB."""
+    if image.ndim == 2:
+        ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        if not ok:
+            raise RuntimeError("JPEG encoding failed")
         return cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE), cv2.COLOR_GRAY2RGB)
     sampling = cv2.IMWRITE_JPEG_SAMPLING_FACTOR_422 if codec == "jpeg" else cv2.IMWRITE_JPEG_SAMPLING_FACTOR_420
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_JPEG_QUALITY, quality, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, sampling])
+    params = [cv2.IMWRITE_JPEG_QUALITY, quality, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, sampling]
+    ok, buf = cv2.imencode(".jpg", image, params)
     if not ok:
         raise RuntimeError("JPEG encoding failed")
     return cv2.imdecode(buf, cv2.IMREAD_COLOR_RGB)
