@@ -148,10 +148,28 @@ class Faults:
     camera_outage_start_s: float = _spec(-1.0, "s", "start of a camera outage (no vision fixes)", -1.0, 3600.0)
     camera_outage_length_s: float = _spec(0.0, "s", "length of the camera outage", 0.0, 600.0)
     occluded_markers: str = _spec("", "", "comma-separated IDs of markers that are never seen, e.g. \"21,22\"")
-    wrong_fix_time_s: float = _spec(-1.0, "s", "time of one vision fix rotated by wrong_fix_deg (an outlier)", -1.0, 3600.0)
-    wrong_fix_deg: float = _spec(10.0, "deg", "rotation of the wrong fix about the body x axis", 0.0, 90.0)
+    wrong_fix_time_s: float = _spec(-1.0, "s", "time of the first wrong vision fix, rotated by wrong_fix_deg (an outlier)", -1.0, 3600.0)
+    wrong_fix_deg: float = _spec(10.0, "deg", "rotation of the wrong fixes about the body x axis", 0.0, 90.0)
+    wrong_fix_count: int = _spec(1, "", "wrong fixes in a row from wrong_fix_time_s (a burst: the same wrong rotation, "
+                                 "as a misdecoded marker or a reflection held over several frames)", 1, 1000)
     imu_bias_step_time_s: float = _spec(-1.0, "s", "time of a step in the gyro biases", -1.0, 3600.0)
     imu_gyro_bias_step_dps: float = _spec(0.3, "deg/s", "size of the gyro bias step, on each axis", -20.0, 20.0)
+    accel_bias_step_time_s: float = _spec(-1.0, "s", "time of a step in the accelerometer biases", -1.0, 3600.0)
+    accel_bias_step_mps2: float = _spec(0.3, "m/s^2", "size of the accelerometer bias step, on each axis", -5.0, 5.0)
+    gnss_outage_start_s: float = _spec(-1.0, "s", "start of a GNSS outage (no fixes)", -1.0, 3600.0)
+    gnss_outage_length_s: float = _spec(10.0, "s", "length of the GNSS outage", 0.0, 3600.0)
+    gnss_jump_time_s: float = _spec(-1.0, "s", "time the GNSS position jumps by gnss_jump_m across the runway "
+                                    "(W y: a multipath or a lost correction)", -1.0, 3600.0)
+    gnss_jump_m: float = _spec(15.0, "m", "size of the GNSS position jump", -1000.0, 1000.0)
+    gnss_jump_length_s: float = _spec(20.0, "s", "how long the jumped position lasts", 0.0, 3600.0)
+    baro_drift_start_s: float = _spec(-1.0, "s", "start of a barometer drift (a ramp in its bias)", -1.0, 3600.0)
+    baro_drift_mps: float = _spec(0.1, "m/s", "rate of the barometer drift", -10.0, 10.0)
+    imu_dropout_start_s: float = _spec(-1.0, "s", "start of an IMU dropout (no samples reach the filter, which "
+                                       "coasts on the last one)", -1.0, 3600.0)
+    imu_dropout_length_s: float = _spec(0.5, "s", "length of the IMU dropout", 0.0, 10.0)
+    camera_freeze_start_s: float = _spec(-1.0, "s", "start of a frozen camera (the last image delivered again, "
+                                         "with new time stamps and encoder angles)", -1.0, 3600.0)
+    camera_freeze_length_s: float = _spec(1.0, "s", "length of the frozen camera", 0.0, 600.0)
 
 
 #: The X8's take-off mass as aircraft/x8/x8.xml defines it, kg: Gryte 2018's
@@ -441,6 +459,12 @@ def scenario_from_dict(data: dict[str, Any], *, name: str, source: str = "") -> 
             "(frames are taken between control steps): e.g. camera_hz = 20 with control_hz = 40"
         )
     occluded_marker_ids(sections["faults"])  # raises on anything but comma-separated ASCII integers
+    if 0.0 <= sections["faults"].imu_dropout_start_s < 1.0 / sensors.imu_hz:
+        raise ScenarioError(
+            f"[faults] imu_dropout_start_s = {sections['faults'].imu_dropout_start_s}: the filter coasts through a "
+            f"dropout on the last IMU sample, and there is none before {1.0 / sensors.imu_hz:.4f} s (the second "
+            "sample): start it later, or -1 for none"
+        )
     _check_start(sections["runway"], sections["approach"], sections["limits"])
     wind: Wind = sections["wind"]
     if wind.turbulence != "none" and wind.turbulence_w20_mps == 0.0:

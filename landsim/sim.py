@@ -303,7 +303,9 @@ class Simulation:
             del self._truth_history[k]
         delivered = {"vision_fixes": tuple(fixes), "frame_measured": measured, "detections": detections,
                      "events": tuple(nv.events[n_events:])}
-        return nv.nav_state(truth), delivered
+        nav = nv.nav_state(truth)
+        ev.on_step(nv.last_estimate, truth)
+        return nav, delivered
 
     def _truth_at(self, t_stamp_s: float) -> TruthState | None:
         """The truth at the time a frame stamped ``t_stamp_s`` was taken (frames of the last second)."""

@@ -111,13 +111,16 @@ def test_resolve_profile_rejects_unknown_parameters():
 # ------------------------------------------------------------------ ideal is today's chain
 
 def test_ideal_profile_flies_todays_episodes_bit_for_bit():
-    """The control log of three fast-mode estimate episodes hashes as it did
-    before the profiles existed (f88610f). A change that moves these on
-    purpose must say so and update the hashes."""
+    """The control log of two fast-mode estimate episodes hashes as it did
+    before the profiles existed (f88610f: nominal/0 5626b79beb4443f6,
+    crosswind/1 2aa7a660d05962b7), but for the one change since that moves
+    them on purpose: the barometer's bias became a filter state (every
+    sample fused). A change that moves these on purpose must say so and
+    update the hashes."""
     from landsim.controllers import load_controller
     from landsim.sim import Simulation
 
-    expected = {("nominal", 0): "5626b79beb4443f6", ("crosswind", 1): "2aa7a660d05962b7"}
+    expected = {("nominal", 0): "40e7f0290adba092", ("crosswind", 1): "921b3dbc07b1f2d2"}
     for (name, seed), digest in expected.items():
         sim = Simulation(load_scenario(name), seed=seed, navigation="estimate", camera="frames")
         sim.reset()

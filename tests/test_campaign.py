@@ -506,3 +506,45 @@ def test_an_airframe_envelope_flies_and_its_rows_carry_the_drawn_values(tmp_path
     # an airframe value outside the schema's range is refused naming the key and the range
     with pytest.raises(CampaignSpecError, match=r'"airframe.mass_kg".*between 3.4 and 5.0'):
         load_spec(_write(tmp_path, text.replace("[3.8, 4.6]", "[3.0, 4.6]"), "bad.toml"))
+
+
+def test_cases_are_named_design_points_and_the_fault_matrix_holds_every_combination():
+    """[cases.NAME] tables picked by the envelope key "case": each case's values are written into the
+    episode's scenario (after [overrides], before the other envelope keys); unknown names are refused."""
+    data = {
+        "seeds": [0, 1],
+        "envelope": {"case": {"values": ["calm", "gusty"]}, "approach.airspeed_mps": {"values": [15.0]}},
+        "overrides": {"wind.gust_mps": 0.5, "wind.speed_mps": 1.0},
+        "cases": {"calm": {}, "gusty": {"wind.gust_mps": 2.5, "approach.airspeed_mps": 13.0}},
+        "sampling": {"method": "grid"},
+        "report": {"group_by": ["case"]},
+    }
+    spec = spec_from_dict(data, name="cases")
+    eps = spec.episodes()
+    assert [(e.params["case"], e.seed) for e in eps] == [("calm", 0), ("calm", 1), ("gusty", 0), ("gusty", 1)]
+    calm, gusty = spec.scenario_document(eps[0]), spec.scenario_document(eps[2])
+    assert calm["wind"]["gust_mps"] == 0.5 and gusty["wind"]["gust_mps"] == 2.5  # the case over [overrides]
+    assert gusty["wind"]["speed_mps"] == 1.0
+    assert gusty["approach"]["airspeed_mps"] == 15.0  # the envelope over the case
+    assert "case" not in gusty  # not a scenario key
+    with pytest.raises(CampaignSpecError, match="'windy' is not a \\[cases\\] table"):
+        spec_from_dict({**data, "envelope": {"case": {"values": ["windy"]}}}, name="bad")
+    with pytest.raises(CampaignSpecError, match="not a scenario key"):
+        spec_from_dict({**data, "cases": {"calm": {"wind.gusts": 1.0}, "gusty": {}}}, name="bad")
+    with pytest.raises(CampaignSpecError, match='no envelope key "case"'):
+        spec_from_dict({"cases": {"calm": {}}}, name="bad")
+    # the fault campaign: the approach without faults, then 9 faults alone, 36 pairs and the combined
+    # triple at each of three times, 10 seeds each
+    fm = load_spec("faults-matrix")
+    names = list(fm.cases)
+    assert len(names) == 1 + 3 * (9 + 36 + 1) and fm.episode_count() == 10 * len(names)
+    doc = fm.scenario_document(next(e for e in fm.episodes() if e.params["case"] == "gyro+wrong+cam_out@final"))
+    f = doc["faults"]
+    assert (f["imu_bias_step_time_s"], f["wrong_fix_time_s"], f["camera_outage_start_s"]) == (23.0, 24.0, 25.0)
+    assert f["wrong_fix_count"] == 5 and f["gnss_outage_start_s"] == -1.0
+    import importlib.util  # the committed spec is the generator's output
+
+    gen = importlib.util.spec_from_file_location("make_faults_matrix", Path(fm.source).with_name("make_faults_matrix.py"))
+    module = importlib.util.module_from_spec(gen)
+    gen.loader.exec_module(module)
+    assert Path(fm.source).read_text() == module.spec_text()

@@ -484,8 +484,12 @@ def test_reset_and_errors():
         f.predict(ImuSample(0.5, np.zeros(3), np.zeros(3)))
     with pytest.raises(ValueError):
         FilterConfig(gate_probability=1.0)
-    with pytest.raises(ValueError):
-        FilterConfig(gate_recovery_s=0.0)
+    with pytest.raises(ValueError, match="recovery_min_span_s"):
+        FilterConfig(recovery_min_span_s=1.5)  # not shorter than the run's window (1.5 s)
+    with pytest.raises(ValueError, match="recovery_step_s"):
+        FilterConfig(recovery_step_s=2.0)
+    with pytest.raises(ValueError, match="recovery_run_min"):
+        FilterConfig(recovery_run_min=2)
     with pytest.raises(ValueError):
         initial_covariance(attitude_sigma_rad=0.0, velocity_sigma_mps=1, position_sigma_m=1, gyro_bias_sigma_radps=1, accel_bias_sigma_mps2=1)
     with pytest.raises(ValueError):

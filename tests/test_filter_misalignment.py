@@ -266,8 +266,8 @@ def scripted_run(config: FilterConfig, *, R_CA=None):
             res.append(f.update_pose((k - 12) / 120.0, Rl @ rotvec_to_R(0.002 * rng.standard_normal(3)),
                                      pl + 0.4 * rng.standard_normal(3), c6, R_CA=R_CA))
             res.append(f.update_position((k - 7) / 120.0, past[k - 7][1] + 0.5 * rng.standard_normal(3), 0.25 * np.eye(3)))
-        if k % 24 == 0:  # GNSS-like velocity (biased after 1.5 s: rejected, then a recovery)
-            v = f.estimate().vel_W_mps + 0.05 * rng.standard_normal(3) + (np.array([0.0, 2.0, 0.0]) if k > 180 else 0.0)
+        if k % 24 == 0:  # GNSS-like velocity (drifting off at 3 m/s^2 after 1.5 s: rejected, then a recovery)
+            v = f.estimate().vel_W_mps + 0.05 * rng.standard_normal(3) + np.array([0.0, 3.0 * max(t - 1.5, 0.0), 0.0])
             res.append(f.update_velocity(t, v, 0.01 * np.eye(3)))
         if k == 300:  # older than the history
             res.append(f.update_position(t - 0.6, p, np.eye(3)))
@@ -285,20 +285,22 @@ def scripted_run(config: FilterConfig, *, R_CA=None):
 _SCRIPTED_CONFIGS = {
     "default": FilterConfig(),
     "interval_means_earth_rate": FilterConfig(imu_interval_means=True, earth_rate_W_radps=(3e-5, -5e-5, 2e-5),
-                                              gate_recovery_s=0.3, gate_recovery_min_rejections=2, max_delay_s=0.2),
+                                              recovery_run_min=3, recovery_min_span_s=0.1, max_delay_s=0.2),
 }
 #: recorded with the filter before the misalignment option (commit f88610f), on x86-64 with
-#: numpy 2.4 / OpenBLAS: (sha256, final quat_WA, final pos_W_m)
+#: numpy 2.4 / OpenBLAS, and again when the gate recovery became the bias-jump test of
+#: landsim.nav.recovery (the sequence's velocity fault became a drift; without it the
+#: sequence gives the f88610f values bit for bit): (sha256, final quat_WA, final pos_W_m)
 _RECORDED = {
     "default": (
-        "d8ab793422df4bc6b15efd875bf0642e64ca8c578142582739fbcc7c0c38ea8b",
-        [0.9952667327196003, -0.011662338019143724, 0.009008699785708821, 0.09605708688977672],
-        [-358.56910556685017, 3.4548911423004016, -31.740088478558473],
+        "777d39cd15b5ba48cae9416334621232eb302090ba5254016ffcf3799bda7ae3",
+        [0.995282625810338, -0.01200507088629099, 0.008845818957039085, 0.09586513714627047],
+        [-358.56596218163895, 6.197275980072776, -31.689079477440455],
     ),
     "interval_means_earth_rate": (
-        "4c2a30b239495e7330bb1ab473ceba18fe0261bbf3d10296ed3ad1d5b203375f",
-        [0.995267888524205, -0.011665959413861199, 0.009013615653513746, 0.09604420959316377],
-        [-358.58469953152485, 5.504449063123433, -31.753479600830083],
+        "8eb493a88e839002fab6a37459769789d6e2e94d53e9ac5e01ad42594a71c1e7",
+        [0.9952756023104764, -0.011926499940396476, 0.008817519732370955, 0.09595043194514302],
+        [-358.58294915125754, 9.718773662415769, -31.7174103050859],
     ),
 }
 
@@ -560,14 +562,14 @@ def test_initial_covariance_and_misalignment():
     R0, _, _, p0, v0 = truth("turns", 0.0)
     f.initialize(t_s=0.0, R_WA=R0, vel_W_mps=v0, pos_W_m=p0, cov=P18)
     np.testing.assert_array_equal(f.estimate().cov_full, P18)
-    with pytest.raises(ValueError, match=r"\(15, 15\) or \(18, 18\)"):
+    with pytest.raises(ValueError, match=r"size 15 or 18 .*got shape \(16, 16\)"):
         f.initialize(t_s=0.0, R_WA=R0, vel_W_mps=v0, pos_W_m=p0, cov=np.eye(16))
     with pytest.raises(ValueError, match="positive definite"):
         f.initialize(t_s=0.0, R_WA=R0, vel_W_mps=v0, pos_W_m=p0, cov=-np.eye(18))
     f15 = NavFilter(FilterConfig())
     with pytest.raises(ValueError, match="camera_misalignment_C_rad"):
         f15.initialize(t_s=0.0, R_WA=R0, vel_W_mps=v0, pos_W_m=p0, cov=np.eye(15), camera_misalignment_C_rad=(1e-3, 0.0, 0.0))
-    with pytest.raises(ValueError, match=r"\(15, 15\)"):
+    with pytest.raises(ValueError, match=r"size 15 .*got shape \(18, 18\)"):
         f15.initialize(t_s=0.0, R_WA=R0, vel_W_mps=v0, pos_W_m=p0, cov=np.eye(18))
 
 

@@ -100,11 +100,20 @@ def test_lands_on_the_estimate_in_fast_mode(name, seeds):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_first_vision_fixes_are_not_gated(seed):
     """Before the target is in view the height comes from GNSS and the
-    barometer, whose bias is not a filter state: the filter must not claim
-    to know the height better than that bias, or the first vision fixes
-    look like outliers (as they did for these seeds, NIS 34 and 131)."""
+    barometer: the filter must not claim to know the height better than the
+    barometer's bias, or the first vision fixes look like outliers (as they
+    did for these seeds, NIS 34 and 131, when every barometer sample was
+    fused as white noise). The bias is a filter state: once vision holds the
+    height, the filter learns it."""
     sim = Simulation(load_scenario("nominal"), seed=seed, camera="frames", navigation="estimate")
-    sim.run(load_controller("baseline"))
+    last_fix = {}  # the barometer bias, its estimate and 1-sigma at the last vision fix
+
+    def on_step(result, controls):
+        if any(f.accepted for f in result.vision_fixes):
+            e = sim.navigator.filter.estimate()
+            last_fix.update(true=sim.navigator.baro.bias_m, est=e.baro_bias_m, sigma=e.baro_bias_sigma_m)
+
+    sim.run(load_controller("baseline"), on_step=on_step)
     nav = sim.navigator
     poses = [u for u in nav.filter.updates if u.kind == "pose"]
     assert len(poses) > 125  # measured 143 and 143 (17.5-24.7 s: the view grazes below ~3 m at 45 m out)
@@ -115,7 +124,9 @@ def test_first_vision_fixes_are_not_gated(seed):
     # not the 0.005 m^2 of fusing every barometer sample
     bias_var = nav.config.baro.bias_turn_on_sigma_m ** 2
     assert poses[0].innovation_cov[5, 5] >= 0.25 * bias_var
-    assert nav.baro_skipped > 100  # ... and once vision holds the height, the barometer is not fused
+    # measured: sigma 0.021 m, error 0.010 (seed 1)
+    assert last_fix["sigma"] < 0.1 * nav.config.baro.bias_turn_on_sigma_m
+    assert abs(last_fix["est"] - last_fix["true"]) < 3.0 * last_fix["sigma"]
 
 
 def _with_faults(tmp_path, text):
@@ -210,11 +221,18 @@ def test_occluded_markers_and_an_imu_bias_step(tmp_path):
     t_td = s["touchdown"]["time_s"]
     # before the step the estimate holds the turn-on bias (measured within 0.006 deg/s over 19-20 s) ...
     assert np.all(np.abs(err_dps[(t >= 19.0) & (t < 20.0)]) < 0.02)
-    # ... the step is 0.3 deg/s on each axis (measured error 0.297-0.303 over 20.0-20.5 s) ...
-    assert np.all(np.abs(err_dps[(t > step_event.t_s) & (t < 20.5)]) > 0.25)
-    # ... and 3 s after it the estimate has followed it, to 10 % of the step on every axis, until the
-    # touchdown (measured: within 0.03 deg/s from 2.73 s after the step on; at most 0.016 deg/s from 3 s)
-    assert np.all(np.abs(err_dps[(t >= 23.0) & (t < t_td)]) < 0.03)
+    # ... the step is 0.3 deg/s on each axis (measured error 0.297-0.304 until the recovery) ...
+    (rec,) = [u for u in steps_updates(steps) if u.reason == "recovery"]
+    assert 20.2 < rec.t_delivered_s < 20.6  # a run of 6 rejected fixes, then the bias jump fitted
+    assert np.all(np.abs(err_dps[(t > step_event.t_s) & (t < rec.t_delivered_s)]) > 0.25)
+    # ... and 0.5 s after the recovery the estimate has followed it, to 10 % of the step on every axis,
+    # until the touchdown (measured: within 0.015 deg/s from the recovery on)
+    assert np.all(np.abs(err_dps[(t >= rec.t_delivered_s + 0.5) & (t < t_td)]) < 0.03)
+
+
+def steps_updates(steps):
+    """The vision fixes the StepResults delivered, in order."""
+    return [f for r in steps for f in r.vision_fixes]
 
 
 def test_the_navigator_reads_no_truth_but_its_sensor_models_and_the_evaluator_judges_it():

@@ -74,7 +74,7 @@ def _scenario(tmp_path, sensors: str, name: str = "rates"):
 
 def test_gnss_and_baro_keep_sampling_through_touchdown_and_roll_out(sample_steps):
     sc = load_scenario("nominal")
-    sim, polls = fly(sc, seed=1)  # measured: the touchdown at physics step 3359, 2 past the control grid
+    sim, polls = fly(sc, seed=2)  # measured: the touchdown at physics step 3343, 1 past the control grid
     td = sim.touchdown()
     assert sim.outcome.value == "landed" and td is not None
     td_step = step_index(td.t_s)

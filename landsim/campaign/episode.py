@@ -61,6 +61,10 @@ COLUMNS: dict[str, str] = {
     **{f"est_{src}_{a}_rms_deg": "float64" for src in ("fused", "vision") for a in _ANGLES},
     **{f"est_fused_{a}_max_deg": "float64" for a in _ANGLES},
     "est_nees_attitude": "float64",
+    "est_wrong_fixes": "int64",  #: injected wrong vision fixes
+    "est_wrong_fixes_accepted": "int64",  #: ... of them the filter accepted
+    "est_attitude_error_max_vision_deg": "float64",  #: largest fused attitude error from the first accepted fix on
+    "est_within_3_sigma": "float64",  #: fraction of control steps with the attitude error within 3 sigma per axis
     "scenario_toml": "string",
     "landsim_version": "string",
     "spec_hash": "string",
@@ -137,6 +141,10 @@ def _estimation(sim) -> dict[str, Any]:
     if not e:
         return out
     out["est_fixes"], out["est_fixes_accepted"] = e["vision_fixes"], e["vision_fixes_accepted"]
+    out["est_wrong_fixes"], out["est_wrong_fixes_accepted"] = e["wrong_fixes"]["injected"], e["wrong_fixes"]["accepted"]
+    m = e["monitor"]
+    out["est_attitude_error_max_vision_deg"] = _NAN if m["attitude_error_max_vision_deg"] is None else m["attitude_error_max_vision_deg"]
+    out["est_within_3_sigma"] = _NAN if m["within_3_sigma_fraction"] is None else m["within_3_sigma_fraction"]
     if "attitude_error" not in e:
         return out
     out["est_first_accepted_s"] = e["acquisition"]["first_accepted_s"]

@@ -114,6 +114,12 @@ SCHEMA: dict[str, dict[str, dict[str, Any]]] = {
                     'scenario key "section.key" = [low, high] (a range), or = {values = [...]} (a set); '
                     f"also {', '.join(VIRTUAL_KEYS)}"),
     },
+    "cases": {
+        "...": _key(None, "table",
+                    '[cases.NAME] with "section.key" = value lines: a named design point (several faults together, '
+                    'say); the envelope key "case" = {values = ["NAME", ...]} flies them (values written in after '
+                    "[overrides] and before the other envelope keys)"),
+    },
     "sampling": {
         "method": _key("uniform", "string", "how the envelope is sampled", choices=SAMPLING_METHODS),
         "grid_points": _key(3, "integer", "grid: evenly spaced values per range (ends included)", lo=2, hi=101),
@@ -211,6 +217,7 @@ class CampaignSpec:
     source: str = ""
     text: str = ""  #: the spec file's text
     seeds: tuple[int, ...] | None = None  #: explicit run seeds (else derived from the seed and the index)
+    cases: dict = dataclasses.field(default_factory=dict)  #: [cases]: name -> {"section.key": value}
 
     @property
     def navigation(self) -> str:
@@ -237,6 +244,8 @@ class CampaignSpec:
         }
         if self.seeds is not None:  # (absent otherwise, so that specs without seeds keep their hash)
             doc["seeds"] = list(self.seeds)
+        if self.cases:  # (likewise)
+            doc["cases"] = self.cases
         h.update(json.dumps(doc, sort_keys=True, default=list).encode())
         path = Path(self.controller)
         if path.suffix not in (".py", ".zip"):
@@ -268,7 +277,9 @@ class CampaignSpec:
         """The base scenario's document with the overrides and the episode's
         envelope values written in (before randomisation); not yet validated."""
         data = copy.deepcopy(self.base_data[episode.scenario])
-        values = {**self.overrides, **episode.params}
+        params = dict(episode.params)
+        case = self.cases.get(params.pop("case", None), {})
+        values = {**self.overrides, **case, **params}
         wind = {k: values.pop(k) for k in list(values) if k in VIRTUAL_KEYS}
         for key, value in values.items():
             section, name = key.split(".", 1)
@@ -358,8 +369,21 @@ def _scenario_key(where: str, key: str, *, virtual: bool = False) -> None:
                                 "as in `python -m landsim scenarios --schema`, e.g. \"wind.speed_mps\")")
 
 
-def _range(key: str, value: Any) -> Range:
+def _range(key: str, value: Any, cases: dict | None = None) -> Range:
     where = f'[envelope] "{key}"'
+    if key == "case":  # the named design points of [cases]
+        vals = value.get("values") if isinstance(value, dict) and set(value) == {"values"} else None
+        if not (isinstance(vals, list) and vals and all(isinstance(v, str) for v in vals)):
+            raise CampaignSpecError(f'{where} = {value!r}: write "case" = {{values = ["NAME", ...]}} with names of [cases]')
+        unknown = [v for v in vals if v not in (cases or {})]
+        if unknown:
+            names = list(cases or {})
+            listed = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+            raise CampaignSpecError(f"{where}: {unknown[0]!r} is not a [cases] table "
+                                    f"({_close(unknown[0], names)}cases: {listed or 'none'})")
+        if len(set(vals)) != len(vals):
+            raise CampaignSpecError(f"{where}: values {vals!r} repeat")
+        return Range(key=key, values=tuple(vals))
     _scenario_key("[envelope]", key, virtual=True)
     f = _scenario_fields().get(key)
     kind = float if f is None else (f.type if isinstance(f.type, type) else {"float": float, "int": int, "str": str}[f.type])
@@ -452,8 +476,18 @@ def spec_from_dict(data: dict[str, Any], *, name: str, source: str = "", text: s
             raise CampaignSpecError(f"[scenarios] names: '{s}': {exc}") from None
         base_data[s] = scenario_data(scenario)
 
+    cases: dict[str, dict[str, Any]] = {}
+    for cname, table in _table(data, "cases").items():
+        if not isinstance(table, dict):
+            raise CampaignSpecError(f"[cases] {cname} must be a table: [cases.{cname}] with \"section.key\" = value lines")
+        cases[cname] = {}
+        for k, v in table.items():
+            _scenario_key(f"[cases.{cname}]", k)
+            cases[cname][k] = _check_scenario_value(f'[cases.{cname}] "{k}"', k, v)
     env_t = _table(data, "envelope")
-    envelope = tuple(_range(k, v) for k, v in env_t.items())
+    envelope = tuple(_range(k, v, cases) for k, v in env_t.items())
+    if cases and "case" not in env_t:
+        raise CampaignSpecError('[cases] given but no envelope key "case": add "case" = {values = [...]} to [envelope]')
     if "wind.speed_mps" in env_t or "wind.from_deg" in env_t:
         clash = [k for k in VIRTUAL_KEYS if k in env_t]
         if clash:
@@ -534,7 +568,7 @@ def spec_from_dict(data: dict[str, Any], *, name: str, source: str = "", text: s
         name=nm, description=desc, seed=seed, episodes_per_point=n, scenarios=tuple(names), base_data=base_data,
         envelope=envelope, method=method, grid_points=points, overrides=overrides, randomization=randomization,
         loop=loop, controller=controller, sensing=sensing, bounds=bounds, group_by=tuple(group_by), bins=bins,
-        worst=worst, source=source, text=text, seeds=seeds,
+        worst=worst, source=source, text=text, seeds=seeds, cases=cases,
     )
 
 

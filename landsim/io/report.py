@@ -274,6 +274,20 @@ class FrameSaver:
         write_atomic(path, buf.getvalue())
 
 
+def _monitor(m) -> dict[str, Any]:
+    """The consistency monitor (:class:`landsim.nav.evaluation.ConsistencyMonitor`) as plain data."""
+    return {
+        "steps": m.steps,
+        "within_3_sigma_fraction": _r(m.fraction_within_3_sigma, 4),
+        "attitude_error_max_deg": _r(m.max_error_deg, 4),
+        "attitude_error_max_t_s": _r(m.max_error_t_s, 3),
+        "attitude_error_max_vision_deg": _r(m.max_error_vision_deg, 4),
+        "attitude_error_max_vision_t_s": _r(m.max_error_vision_t_s, 3),
+        "normalised_error_max": _r(m.max_normalised, 2),
+        "normalised_error_max_t_s": _r(m.max_normalised_t_s, 3),
+    }
+
+
 def estimation_report(sim: Simulation) -> dict[str, Any] | None:
     """Errors of vision alone, IMU dead reckoning alone and the fused estimate in the vision phase.
 
@@ -305,6 +319,9 @@ def estimation_report(sim: Simulation) -> dict[str, Any] | None:
         "gate": {k: {"accepted": c.accepted, "rejected": c.rejected, "too_old": c.too_old, "recoveries": c.recoveries}
                  for k, c in nv.filter.counts().items()},
         "events": [{"t_s": _r(e.t_s, 3), "text": e.text} for e in nv.events],
+        "wrong_fixes": {"injected": len(nv.wrong_fix_times), "accepted": nv.wrong_fixes_accepted},
+        "repeated_frames": nv.repeated_frames,
+        "monitor": _monitor(ev.monitor),
     }
     if first is None:
         return out

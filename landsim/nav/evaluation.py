@@ -28,6 +28,7 @@ __all__ = [
     "nees",
     "chi2_interval",
     "FixRecord",
+    "ConsistencyMonitor",
     "NavigationEvaluator",
 ]
 
@@ -105,6 +106,47 @@ class FixRecord:
     fix: VisionFix | None = field(default=None, repr=False)  #: the measurement itself
 
 
+class ConsistencyMonitor:
+    """The fused attitude against the filter's own covariance, every control step.
+
+    Per step the body-frame attitude error ``e`` (truth against the estimate
+    the controller was given) and the filter's 1-sigmas ``s`` per body axis:
+    the step is *within 3 sigma* when ``|e_i| <= 3 s_i`` on every axis. Kept:
+    the number of steps, those within 3 sigma, the largest ``|e|`` (deg) and
+    the largest ``|e_i| / s_i``, each with its time. A consistent filter stays
+    within 3 sigma on 99.2 % of independent steps (3 Gaussian axes); a fault
+    that the filter does not notice shows as a run of steps outside.
+    """
+
+    def __init__(self):
+        self.steps = 0
+        self.within_3_sigma = 0
+        self.max_error_deg, self.max_error_t_s = 0.0, float("nan")
+        self.max_normalised, self.max_normalised_t_s = 0.0, float("nan")
+        #: the largest |e| (deg) from the first accepted vision fix on (before it the
+        #: attitude is the initial alignment's, 1 deg per axis; see NavigationConfig)
+        self.max_error_vision_deg, self.max_error_vision_t_s = float("nan"), float("nan")
+        self.vision = False  #: a vision fix has been accepted (set by the evaluator)
+
+    def add(self, estimate: NavEstimate, truth) -> None:
+        e = attitude_error_A(estimate.R_WA, euler_to_R(truth.yaw_rad, truth.pitch_rad, truth.roll_rad))
+        z = np.abs(e) / np.maximum(estimate.attitude_sigma_A_rad, 1e-12)
+        self.steps += 1
+        self.within_3_sigma += bool(np.all(z <= 3.0))
+        err = float(np.degrees(np.linalg.norm(e)))
+        if err > self.max_error_deg:
+            self.max_error_deg, self.max_error_t_s = err, truth.t_s
+        if self.vision and not err <= self.max_error_vision_deg:  # (nan before the first)
+            self.max_error_vision_deg, self.max_error_vision_t_s = err, truth.t_s
+        zmax = float(z.max())
+        if zmax > self.max_normalised:
+            self.max_normalised, self.max_normalised_t_s = zmax, truth.t_s
+
+    @property
+    def fraction_within_3_sigma(self) -> float:
+        return self.within_3_sigma / self.steps if self.steps else float("nan")
+
+
 class NavigationEvaluator:
     """Judges one episode's navigation against the truth, from outside the navigator.
 
@@ -134,6 +176,12 @@ class NavigationEvaluator:
         self._dr_started = False
         #: one record per delivered vision fix whose image time has a truth, in delivery order
         self.fixes: list[FixRecord] = []
+        #: the consistency monitor (see :meth:`on_step`)
+        self.monitor = ConsistencyMonitor()
+
+    def on_step(self, estimate: NavEstimate, truth) -> None:
+        """The estimate the controller was given at a control step, against the truth then."""
+        self.monitor.add(estimate, truth)
 
     def on_imu(self, samples) -> None:
         """The IMU samples the navigator's filter was given (the twin predicts with them once started)."""
@@ -156,6 +204,8 @@ class NavigationEvaluator:
         """A fix reached the filter: record it against ``truth_fix`` (the truth when
         its image was taken; None: not recorded) and the fused ``estimate`` (right
         after its update) and the twin against ``truth_now``."""
+        if accepted:
+            self.monitor.vision = True
         if truth_fix is None:
             return
         est = estimate

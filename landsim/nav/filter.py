@@ -116,9 +116,9 @@ error state, which becomes ``[dtheta_A, dv_W, dp_W, db_g, db_a, dm_C]`` (18,):
 * injection: ``m_nom <- m_nom + dm``; the reset Jacobian is ``I`` on this block
   (additive), so only the attitude block of ``G`` (Sola 2017 eq. 287) changes
   ``P``, as without the option.
-* gate recovery (see :class:`FilterConfig`): the inflation ``P += H^T y y^T H``
-  and the reopened bias are those of the 15 navigation states; the
-  misalignment keeps its covariance (a lost track is put down to the IMU).
+* gate recovery (see :class:`FilterConfig`): the correction and the reopened
+  biases are those of the 15 navigation states; the misalignment keeps its
+  value and covariance (a lost track is put down to the IMU).
 
 Observability: ``m_C`` is told apart from the attitude error when the camera
 turns -- with the aircraft or on its gimbal. Between two images the fixes
@@ -139,10 +139,23 @@ Gating: every update is tested before it is applied: the normalised
 innovation squared ``NIS = y^T S^-1 y`` is compared with the chi-square
 quantile of ``config.gate_probability`` for the measurement's dof; a larger
 NIS rejects the measurement (counted, logged with its NIS, estimate unchanged).
-If one kind of measurement has been rejected for ``config.gate_recovery_s``
-(and several times in a row), the filter is taken to have lost track -- e.g.
-an IMU bias step faster than the modelled bias random walk -- and reopens
-its covariance before fusing the next one (see :class:`FilterConfig`).
+When every measurement of one kind is rejected, the rejected innovations
+form a run; a run that fits the signature of an IMU bias jump (innovations
+growing from zero, :mod:`landsim.nav.recovery`) tells the filter it has lost
+track, and it corrects itself by the fitted jump before fusing the newest
+measurement; a run that does not (a wrong fix, a burst of them, a jumped
+GNSS) stays rejected (see :class:`FilterConfig`, "Gate recovery").
+
+Barometer bias (optional: ``config.baro_bias_sigma_m > 0``): a barometric
+height is the true height plus a bias ``b_h`` that is constant but for a slow
+drift (the residual of zeroing the altimeter at the field, then weather and
+temperature). Fused as white noise, a constant bias averages away as if it
+were noise and the filter grows overconfident in height. The option adds
+``b_h`` to the nominal state and its error to the error state (the last
+one): ``h = -p_z + b_h``, ``H = [-1 on dp_z, +1 on db_h]``; dynamics a random
+walk of density ``config.baro_bias_walk_m_per_sqrt_s``, prior
+``config.baro_bias_sigma_m``. The bias is observed once another sensor knows
+the height better (vision near the runway; GNSS height, weakly).
 
 Delayed measurements: the filter keeps a ring of the IMU epochs of the last
 ``max_delay_s`` (plus one), each with its time, the prior
@@ -171,6 +184,9 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from landsim.nav.recovery import KINDS as RECOVERY_KINDS
+from landsim.nav.recovery import STEP_KINDS as _STEP_KINDS
+from landsim.nav.recovery import fit_bias_jump, fit_step, signature
 from landsim.frames import (
     R_to_euler,
     R_to_quat,
@@ -322,16 +338,24 @@ class FilterConfig:
     per step ``dt`` is ``Q = diag(N_g^2 dt I3, N_a^2 dt I3, 0, K_g^2 dt I3,
     K_a^2 dt I3)`` (first order). The defaults are :data:`ICM_20602`'s.
 
-    Gate recovery: when every measurement of one kind has been rejected by
-    the gate for ``gate_recovery_s`` (measurement time since the last accepted
-    one) and at least ``gate_recovery_min_rejections`` times in a row, the
-    filter is assumed to have lost track (e.g. an IMU bias step that the bias
-    random walk cannot follow) rather than the sensor to be wrong: the next
-    one is fused after inflating the covariance of the observed states by the
-    innovation (``P += H^T y y^T H``) and reopening the bias that drives them
-    (attitude, pose: gyro bias; velocity: accelerometer bias) to its initial
-    covariance. A single outlier is still rejected; a sensor that is wrong
-    for longer than ``gate_recovery_s`` is not -- set None to never reopen.
+    Gate recovery (``gate_recovery``): while the gate rejects every
+    measurement of one kind (attitude, pose, velocity), the rejected
+    innovations are kept as a *run* (those of the last ``recovery_window_s``
+    before the newest). When a run of at least ``recovery_run_min``
+    measurements spanning ``recovery_min_span_s`` fits the signature of an
+    IMU bias jump -- innovations that grow from zero as a ramp since an onset
+    after the last accepted measurement, within the chi-square quantile of
+    ``recovery_probability`` and with a jump below ``max_gyro_bias_jump_radps``
+    / ``max_accel_bias_jump_mps2`` (:func:`landsim.nav.recovery.fit_bias_jump`)
+    -- the filter has lost track: it corrects its state by the fitted jump
+    (bias, and the attitude, velocity and position errors it caused), gives
+    the fitted jump's uncertainty to the corrected states, and fuses the newest
+    measurement through the gate. A single measurement never reopens the gate;
+    a step (a wrong fix, a burst of identical ones, a jumped GNSS) does not
+    fit a ramp and stays rejected, as does a measurement that disagrees with
+    the run. Position and height have no recovery: a GNSS or barometer that
+    disagrees with a confident filter is the sensor's fault (the filter's
+    position confidence comes from kinds that do recover).
 
     Camera misalignment: ``camera_misalignment_sigma_rad > 0`` adds the
     camera's rotation ``m_C`` (3,) rad in C to the state (error state 18; see
@@ -348,8 +372,18 @@ class FilterConfig:
     gate_probability: float = 0.9999  #: chi-square probability of the Mahalanobis gate
     max_delay_s: float = 0.5  #: oldest measurement (relative to the filter time) that can still be fused
     max_imu_gap_s: float = 0.1  #: a predict step longer than this raises ValueError
-    gate_recovery_s: float | None = 1.0  #: see "Gate recovery"; None disables it
-    gate_recovery_min_rejections: int = 5  #: ... and at least this many rejections in a row
+    gate_recovery: bool = True  #: see "Gate recovery"; False: a closed gate stays closed
+    recovery_run_min: int = 6  #: rejected measurements a run needs before it can reopen the gate
+    recovery_min_span_s: float = 0.25  #: ... and the time from its first to its newest
+    recovery_window_s: float = 1.5  #: rejected measurements older than this before the newest leave the run
+    #: a vision run (attitude, pose) that is no bias jump but agrees with itself about one
+    #: offset for this long overrules the filter (landsim.nav.recovery.fit_step)
+    recovery_step_s: float = 1.0
+    recovery_probability: float = 0.9999  #: chi-square probability of the run's consistency test
+    #: plausibility bounds of a bias jump (larger ones are taken for the sensor's fault):
+    #: gyro 20 deg/s (the largest step landsim's fault table allows), accelerometer 5 m/s^2
+    max_gyro_bias_jump_radps: float = math.radians(20.0)
+    max_accel_bias_jump_mps2: float = 5.0
     update_log_length: int = 100_000  #: UpdateResults kept (oldest dropped)
     #: False: samples are instantaneous values, integrated by the trapezoid of
     #: consecutive samples. True: each sample is the mean over the interval
@@ -374,6 +408,14 @@ class FilterConfig:
     #: random-walk density of m_C (rad/sqrt(s): its sigma grows as K sqrt(t)); 0 =
     #: constant over the episode. Needs camera_misalignment_sigma_rad > 0.
     camera_misalignment_walk_rad_per_sqrt_s: float = 0.0
+    #: prior 1-sigma (m) of the barometer's bias b_h (its turn-on bias, the residual of
+    #: zeroing the altimeter at the field): > 0 adds b_h to the state (one more error
+    #: state, after the misalignment's; heights are then measured as -p_z + b_h);
+    #: 0 = no barometer-bias state (a height is -p_z)
+    baro_bias_sigma_m: float = 0.0
+    #: random-walk density of b_h (m/sqrt(s)): the barometer's drift (weather,
+    #: temperature). Needs baro_bias_sigma_m > 0.
+    baro_bias_walk_m_per_sqrt_s: float = 0.0
 
     def __post_init__(self):
         for f in (
@@ -384,6 +426,8 @@ class FilterConfig:
             "max_delay_s",
             "camera_misalignment_sigma_rad",
             "camera_misalignment_walk_rad_per_sqrt_s",
+            "baro_bias_sigma_m",
+            "baro_bias_walk_m_per_sqrt_s",
         ):
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0.0:
@@ -398,17 +442,32 @@ class FilterConfig:
         n = self.update_log_length
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise ValueError(f"update_log_length must be an integer >= 0, got {n!r}")
-        r = self.gate_recovery_s
-        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0.0):
-            raise ValueError(f"gate_recovery_s must be a positive number or None, got {r!r}")
-        m = self.gate_recovery_min_rejections
-        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
-            raise ValueError(f"gate_recovery_min_rejections must be a positive integer, got {m!r}")
+        if not isinstance(self.gate_recovery, bool):
+            raise ValueError(f"gate_recovery must be True or False, got {self.gate_recovery!r}")
+        m = self.recovery_run_min
+        if isinstance(m, bool) or not isinstance(m, int) or m < 3:
+            raise ValueError(f"recovery_run_min must be an integer >= 3, got {m!r}")
+        if not (isinstance(self.recovery_step_s, (int, float)) and not isinstance(self.recovery_step_s, bool)
+                and 0.0 < self.recovery_step_s < self.recovery_window_s):
+            raise ValueError(f"recovery_step_s must be a number in (0, recovery_window_s), got {self.recovery_step_s!r}")
+        for f in ("recovery_window_s", "max_gyro_bias_jump_radps", "max_accel_bias_jump_mps2"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0.0:
+                raise ValueError(f"{f} must be a positive finite number, got {v!r}")
+        v = self.recovery_min_span_s
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < self.recovery_window_s):
+            raise ValueError(f"recovery_min_span_s must be a number in [0, recovery_window_s), got {v!r}")
+        p = self.recovery_probability
+        if isinstance(p, bool) or not isinstance(p, float) or not (0.0 < p < 1.0):
+            raise ValueError(f"recovery_probability must be a float in (0, 1), got {p!r}")
         if self.camera_misalignment_walk_rad_per_sqrt_s > 0.0 and self.camera_misalignment_sigma_rad == 0.0:
             raise ValueError(
                 "camera_misalignment_walk_rad_per_sqrt_s > 0 needs camera_misalignment_sigma_rad > 0 "
                 "(the misalignment states exist only with a prior)"
             )
+        if self.baro_bias_walk_m_per_sqrt_s > 0.0 and self.baro_bias_sigma_m == 0.0:
+            raise ValueError("baro_bias_walk_m_per_sqrt_s > 0 needs baro_bias_sigma_m > 0 "
+                             "(the barometer-bias state exists only with a prior)")
 
     @classmethod
     def from_imu(
@@ -469,9 +528,12 @@ class NavEstimate:
     #: without config.camera_misalignment_sigma_rad)
     camera_misalignment_C_rad: np.ndarray
     camera_misalignment_sigma_C_rad: np.ndarray  #: (3,) rad, its 1-sigma per axis of C (zeros without the option)
-    #: (n, n) covariance of the whole error state, n = 15 (the same array as ``cov``)
-    #: or 18 with the misalignment (ERROR_STATE, then CAMERA_MISALIGNMENT_STATE)
+    #: (n, n) covariance of the whole error state, n = 15 (the same array as ``cov``),
+    #: + 3 with the misalignment, + 1 with the barometer bias (ERROR_STATE, then
+    #: CAMERA_MISALIGNMENT_STATE, then the barometer bias)
     cov_full: np.ndarray
+    baro_bias_m: float = 0.0  #: the barometer's bias b_h, m (0 without config.baro_bias_sigma_m)
+    baro_bias_sigma_m: float = 0.0  #: its 1-sigma, m (0 without the option)
 
     @property
     def height_m(self) -> float:
@@ -493,6 +555,21 @@ class UpdateResult:
     lag_steps: int  #: IMU epochs between the fusion epoch and the filter time (re-propagated if accepted)
     innovation: np.ndarray  #: (dof,) y = z - h(x_nom) (filterpy's ``y`` if accepted)
     innovation_cov: np.ndarray  #: (dof, dof) S = H P H^T + R (filterpy's ``S`` if accepted)
+
+
+@dataclass(frozen=True)
+class _Recovery:
+    """A gate recovery's state correction: the bias jump fitted to a run of
+    rejected measurements (:func:`landsim.nav.recovery.fit_bias_jump`), kept
+    with the measurement it let through so that a replay applies it again."""
+
+    kind: str  #: the run's kind: "attitude", "velocity" or "pose"
+    tau_s: float  #: time from the fitted onset to the measurement
+    params: np.ndarray  #: (6,) the jump's error rates (s in A, c in W; see landsim.nav.recovery), or a step's offset
+    cov: np.ndarray  #: (p, p) their covariance
+    R_WA: np.ndarray  #: (3, 3) the nominal attitude the velocity rates are rotated with
+    T: np.ndarray  #: (3, 3) -R [f]x there: the tilt's effect on the velocity error rate
+    step: bool = False  #: a persistent offset (landsim.nav.recovery.fit_step), not a bias jump: params is the offset
 
 
 @dataclass(frozen=True)
@@ -589,13 +666,20 @@ class NavFilter:
         self._coriolis = bool(np.any(w_ie != 0.0))
         #: camera misalignment states (error state 18) or not (15)
         self._misaligned = config.camera_misalignment_sigma_rad > 0.0
-        self._n = n = 18 if self._misaligned else 15
+        #: barometer-bias state (one more error state, after the misalignment's) or not
+        self._baro_state = config.baro_bias_sigma_m > 0.0
+        n = 15 + 3 * self._misaligned
+        #: index of the barometer bias in the error state (n - 1), None without it
+        self._B = n if self._baro_state else None
+        self._n = n = n + self._baro_state
         self.kf = KalmanFilter(dim_x=n, dim_z=3)
-        # Nominal state, one array with views: q_WA (w,x,y,z), v_W, p_W, b_g, b_a [, m_C].
+        # Nominal state, one array with views: q_WA (w,x,y,z), v_W, p_W, b_g, b_a [, m_C] [, b_h].
         self._x = np.zeros(n + 1)
         self._q, self._v, self._p = self._x[0:4], self._x[4:7], self._x[7:10]
         self._bg, self._ba = self._x[10:13], self._x[13:16]
-        self._m = self._x[16:19]  # (3,) camera misalignment in C; empty without the option
+        k = 16 + 3 * self._misaligned
+        self._m = self._x[16:k]  # (3,) camera misalignment in C; empty without the option
+        self._bh = self._x[k:k + self._baro_state]  # (1,) barometer bias, m; empty without the option
         self._R = np.eye(3)  # R(q_WA), kept in step with self._q
         self._F = np.eye(n)
         self._Q = np.zeros((n, n))
@@ -607,11 +691,11 @@ class NavFilter:
         self._H["attitude"][:, _TH] = np.eye(3)
         self._H["position"][:, _P] = np.eye(3)
         self._H["velocity"][:, _V] = np.eye(3)
-        self._H["height"][0, 8] = -1.0  # height = -p_z
+        self._H["height"][0, 8] = -1.0  # height = -p_z [+ b_h]
+        if self._baro_state:
+            self._H["height"][0, self._B] = 1.0
         self._H["pose"][0:3, _TH] = np.eye(3)
         self._H["pose"][3:6, _P] = np.eye(3)
-        #: bias block reopened by a gate recovery of each kind
-        self._recover_blocks = {"attitude": (_BG,), "pose": (_BG,), "velocity": (_BA,), "position": (), "height": ()}
         self._P0 = np.eye(n)
         p = config.gate_probability
         self._gate = {dof: chi2_quantile(p, dof) for dof in (1, 3, 6)}
@@ -649,6 +733,8 @@ class NavFilter:
         self._counts = {k: [0, 0, 0, 0] for k in _KINDS}
         #: per kind: [consecutive gate rejections, time of the last accepted measurement]
         self._gate_state = {k: [0, -math.inf] for k in _KINDS}
+        #: per kind with a recovery: the run of rejected measurements, (t_s, innovation, S) each
+        self._runs = {k: [] for k in RECOVERY_KINDS}
         self._log: deque[UpdateResult] = deque(maxlen=self.config.update_log_length)
         self.kf.x = np.zeros(self._n)
         self.kf.P = np.eye(self._n)
@@ -664,6 +750,7 @@ class NavFilter:
         gyro_bias_A_radps=(0.0, 0.0, 0.0),
         accel_bias_A_mps2=(0.0, 0.0, 0.0),
         camera_misalignment_C_rad=(0.0, 0.0, 0.0),
+        baro_bias_m=0.0,
         cov,
     ) -> None:
         """Start (or restart) from a given state and its (15, 15) error-state covariance.
@@ -679,6 +766,10 @@ class NavFilter:
         uncorrelated -- or the full (18, 18) in the order ERROR_STATE,
         CAMERA_MISALIGNMENT_STATE. Without it ``camera_misalignment_C_rad``
         must stay zero.
+
+        With the barometer-bias state (``config.baro_bias_sigma_m > 0``):
+        ``baro_bias_m`` is its initial estimate (default 0), and ``cov`` may
+        leave out its row (padded with the prior ``baro_bias_sigma_m^2``).
         """
         t = _time(t_s)
         q = _as_quat(R_WA, quat_WA)
@@ -687,23 +778,31 @@ class NavFilter:
         bg = finite_array(gyro_bias_A_radps, (3,), "gyro_bias_A_radps")
         ba = finite_array(accel_bias_A_mps2, (3,), "accel_bias_A_mps2")
         m = finite_array(camera_misalignment_C_rad, (3,), "camera_misalignment_C_rad")
-        if self._misaligned:
-            if np.shape(cov) == (15, 15):
-                # P0 = blockdiag(cov, sigma_m^2 I3)
-                P0 = np.zeros((18, 18))
-                P0[:15, :15] = _cov(cov, 15, "cov")
-                P0[_M, _M] = self.config.camera_misalignment_sigma_rad**2 * self._I3
-            elif np.shape(cov) == (18, 18):
-                P0 = _cov(cov, 18, "cov")
-            else:
-                raise ValueError(f"cov must be a (15, 15) or (18, 18) array (camera misalignment on), got shape {np.shape(cov)}")
-        else:
-            if np.any(m != 0.0):
-                raise ValueError(
-                    "camera_misalignment_C_rad must be zero without camera misalignment states "
-                    "(set FilterConfig.camera_misalignment_sigma_rad > 0)"
-                )
-            P0 = _cov(cov, 15, "cov")
+        if not self._misaligned and np.any(m != 0.0):
+            raise ValueError(
+                "camera_misalignment_C_rad must be zero without camera misalignment states "
+                "(set FilterConfig.camera_misalignment_sigma_rad > 0)"
+            )
+        bh = baro_bias_m
+        if isinstance(bh, bool) or not isinstance(bh, (int, float, np.floating)) or not math.isfinite(bh):
+            raise ValueError(f"baro_bias_m must be a finite number of metres, got {bh!r}")
+        if not self._baro_state and bh != 0.0:
+            raise ValueError("baro_bias_m must be zero without a barometer-bias state (set FilterConfig.baro_bias_sigma_m > 0)")
+        # P0 = blockdiag(cov, [sigma_m^2 I3], [sigma_h^2]): cov may hold the first 15
+        # states, the first 15 + 3 (misalignment on), or all n
+        n, k = self._n, 15 + 3 * self._misaligned
+        sizes = sorted({15, k, n})
+        shape = np.shape(cov)
+        if len(shape) != 2 or shape[0] != shape[1] or shape[0] not in sizes:
+            raise ValueError(f"cov must be a square array of size {' or '.join(map(str, sizes))} "
+                             f"(the error states in the order of ERROR_STATE, then the optional ones), got shape {shape}")
+        P0 = np.zeros((n, n))
+        c = shape[0]
+        P0[:c, :c] = _cov(cov, c, "cov")
+        if self._misaligned and c < 18:
+            P0[_M, _M] = self.config.camera_misalignment_sigma_rad**2 * self._I3
+        if self._baro_state and c < n:
+            P0[self._B, self._B] = self.config.baro_bias_sigma_m**2
         self.reset()
         self._q[:] = q
         self._v[:] = v
@@ -712,6 +811,8 @@ class NavFilter:
         self._ba[:] = ba
         if self._misaligned:
             self._m[:] = m
+        if self._baro_state:
+            self._bh[:] = bh
         self._R = quat_to_R(q)
         self.kf.x = np.zeros(self._n)
         self.kf.P = P0.copy()
@@ -853,6 +954,9 @@ class NavFilter:
         if self._misaligned:
             # F[m, m] = I (constant) ; Q[m, m] = K_m^2 dt I
             Q[_M, _M] = c.camera_misalignment_walk_rad_per_sqrt_s**2 * dt * self._I3
+        if self._baro_state:
+            # F[b_h, b_h] = 1 ; Q[b_h, b_h] = K_h^2 dt
+            Q[self._B, self._B] = c.baro_bias_walk_m_per_sqrt_s**2 * dt
         self._Q_dt = dt
 
     def _propagate(self, gyro0, accel0, gyro1, accel1, dt: float) -> None:
@@ -937,6 +1041,21 @@ class NavFilter:
         self._t = t
         self._push_epoch(t, imu)
 
+    def add_process_noise(self, *, attitude_rad2: float = 0.0, velocity_m2ps2: float = 0.0) -> None:
+        """Add variance to the attitude (each body axis, rad^2) and velocity (each W
+        axis, m^2/s^2) errors at the filter time, as process noise of the last
+        predict: for a predict that did not see the motion, e.g. coasting on
+        the last IMU sample through a dropout (the navigator's use)."""
+        self._require_init()
+        for name, v in (("attitude_rad2", attitude_rad2), ("velocity_m2ps2", velocity_m2ps2)):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (v >= 0.0 and math.isfinite(v)):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        self._catch_up()
+        P = self.kf.P
+        for blk, v in ((_TH, attitude_rad2), (_V, velocity_m2ps2)):
+            P[blk, blk] += float(v) * self._I3
+        self._h_P[self._head] = P  # it is the prior of the newest epoch
+
     # ---------------------------------------------------------------- updates
     def _misaligned_attitude(self, q_meas, R_CA: np.ndarray, H: np.ndarray) -> np.ndarray:
         """Residual (3,) of a vision attitude with the camera misalignment; fills the attitude rows H[0:3] (3, 18).
@@ -984,7 +1103,9 @@ class NavFilter:
             return v_meas - self._v, H, cov, payload
         if kind == "height":
             h_meas, var = payload
-            # z = h_meas - (-p_z)
+            # z = h_meas - (-p_z [+ b_h])
+            if self._baro_state:
+                return np.array([h_meas + self._p[2] - self._bh[0]]), H, np.array([[var]]), payload
             return np.array([h_meas + self._p[2]]), H, np.array([[var]]), payload
         # pose
         q_meas, p_meas, cov, frame, R_CA = payload
@@ -1000,28 +1121,15 @@ class NavFilter:
         z = np.concatenate([quat_log(quat_multiply((qn[0], -qn[1], -qn[2], -qn[3]), q_meas)), p_meas - self._p])
         return z, H, cov, payload
 
-    def _apply(self, kind: str, payload: tuple, *, gate: bool, recover: bool = False):
+    def _apply(self, kind: str, payload: tuple, *, gate: bool, recover: "_Recovery | None" = None):
         """Gate (optionally) and apply one measurement at the current epoch.
 
-        With ``recover``, first reopen the covariance (see FilterConfig, "Gate recovery").
+        With ``recover``, first correct the state by a fitted bias jump (see FilterConfig, "Gate recovery").
         Returns (accepted, nis, y (m,), S (m, m), payload to store).
         """
+        if recover is not None:
+            self._correct(recover)
         z, H, Rm, payload = self._measurement(kind, payload)
-        if recover:
-            P = self.kf.P
-            if self._misaligned:
-                # the navigation states only: P[:15, :15] <- P[:15, :15] + H15^T y y^T H15, H15 = H[:, :15]
-                # (a lost track is the IMU's doing; the camera's misalignment keeps its covariance)
-                H15 = H[:, :15]
-                P[:15, :15] += H15.T @ np.outer(z, z) @ H15
-            else:
-                # P <- P + H^T y y^T H   (the residual becomes a 1-sigma one)
-                P += H.T @ np.outer(z, z) @ H
-            for blk in self._recover_blocks[kind]:
-                # P[b, :] = P[:, b] = 0 ; P[b, b] = P0[b, b]
-                P[blk, :] = 0.0
-                P[:, blk] = 0.0
-                P[blk, blk] = self._P0[blk, blk]
         P = self.kf.P
         # S = H P H^T + R                          (m, m)
         S = H @ P @ H.T + Rm
@@ -1066,28 +1174,127 @@ class NavFilter:
             return res
         self._move_to(slot)  # roll back to the measurement's epoch (or forward, or stay)
         st = self._gate_state[kind]
-        cfg = self.config
-        recover = (
-            cfg.gate_recovery_s is not None
-            and st[0] >= cfg.gate_recovery_min_rejections
-            and t_s - st[1] >= cfg.gate_recovery_s
-        )
-        accepted, nis, y, S, payload = self._apply(kind, payload, gate=not recover, recover=recover)
+        accepted, nis, y, S, stored = self._apply(kind, payload, gate=True)
+        recover = None
+        if not accepted and self.config.gate_recovery and kind in self._runs:
+            recover = self._recovery(kind, t_s, y, S)
+            if recover is not None:
+                accepted, nis, y, S, stored = self._apply(kind, payload, gate=True, recover=recover)
+                if not accepted:  # (the corrected state still disagrees: undo the correction)
+                    self._restore(slot)
+                    for k, p, r in self._h_meas[slot]:
+                        self._apply(k, p, gate=False, recover=r)
+                    recover = None
         if accepted:
-            self._h_meas[slot].append((kind, payload, recover))
+            self._h_meas[slot].append((kind, stored, recover))
             self._valid_to = slot  # later priors are now stale; re-propagated on demand
             self._snapshot = None  # ... and so is the saved head posterior
             counts[0] += 1
-            counts[3] += recover
+            counts[3] += recover is not None
             st[0] = 0
             st[1] = max(st[1], t_s)
+            if recover is not None:  # the state moved: every run's innovations are stale
+                for run in self._runs.values():
+                    run.clear()
+            elif kind in self._runs:
+                self._runs[kind].clear()
         else:
             counts[1] += 1
             st[0] += 1
-        reason = ("recovery" if recover else "") if accepted else "gate"
+        reason = ("recovery" if recover is not None else "") if accepted else "gate"
         res = UpdateResult(kind, t_s, float(self._h_t[slot]), accepted, reason, nis, y.size, gate, lag, y, S)
         self._log.append(res)
         return res
+
+    def _recovery(self, kind: str, t_s: float, y: np.ndarray, S: np.ndarray) -> "_Recovery | None":
+        """Add a rejected measurement to its kind's run; the state correction of a bias jump
+        that the run fits (see FilterConfig, "Gate recovery"), or None."""
+        cfg = self.config
+        run = self._runs[kind]
+        run.append((t_s, y.copy(), S.copy()))
+        while run and run[0][0] < t_s - cfg.recovery_window_s:
+            run.pop(0)
+        if len(run) < cfg.recovery_run_min or t_s - run[0][0] < cfg.recovery_min_span_s:
+            return None
+        t = np.array([r[0] for r in run])
+        order = np.argsort(t, kind="stable")  # late measurements can arrive out of order
+        t = t[order]
+        z = np.stack([run[i][1] for i in order])
+        Sk = np.stack([run[i][2] for i in order])
+        g, a = cfg.max_gyro_bias_jump_radps, cfg.max_accel_bias_jump_mps2
+        # GNSS velocity is not asked about the gyro: a gyro jump shows in it only through the
+        # tilt of gravity (as tau^2), weakly and about the horizontal axes only, and a fit of
+        # it there mistook turbulence for yaw-rate jumps of 10 deg/s (measured). Its s stays 0.
+        bounds = ((1e-9,) * 3 if kind == "velocity" else (g,) * 3) + (a,) * 3
+        h = self._cursor
+        f_A = self._h_accel[h] - self._ba if self._h_has_imu[h] else np.array([0.0, 0.0, -float(self._g_W[2])])
+        t_from = self._gate_state[kind][1]
+        if not math.isfinite(t_from):
+            t_from = float(t[0])
+        # the onset may precede the last accepted measurement: a slow drift passes the
+        # gate for a while (those fixes pulled the state part of the way) before it closes
+        fit = fit_bias_jump(kind, t, z, Sk, t_from=min(t_from, float(t[0])) - cfg.recovery_window_s,
+                            probability=cfg.recovery_probability,
+                            max_params=bounds, R_WA=self._R, f_A=f_A)
+        if fit is None and kind in _STEP_KINDS and t[-1] - t[0] >= cfg.recovery_step_s:
+            fit = fit_step(t, z, Sk, probability=cfg.recovery_probability)
+        if fit is None or order[fit.used[-1]] != len(run) - 1:
+            return None
+        self._runs[kind][:] = [run[order[i]] for i in fit.used]  # members that disagree leave the run
+        step = fit.kind == "step"
+        T = signature("velocity", 2.0, self._R, f_A)[:, 0:3]  # the tilt term -R [f]x (tau^2 / 2 = 1 at tau = 2)
+        return _Recovery(kind, 0.0 if step else t_s - fit.onset_s, fit.params.copy(), fit.cov.copy(), self._R.copy(),
+                         T, step)
+
+    def _correct(self, rec: "_Recovery") -> None:
+        """Correct the working state by a fitted bias jump and give the corrected
+        states the fit's uncertainty (see :class:`_Recovery`)."""
+        tau = rec.tau_s
+        if rec.step:
+            # a persistent offset a of the innovations: attitude (and, for a pose, position) off by a;
+            # the biases keep their estimates:  J maps a onto dtheta [and dp]
+            J = np.zeros((self._n, rec.params.size))
+            J[_TH, 0:3] = self._I3
+            if rec.kind == "pose":
+                J[_P, 3:6] = self._I3
+            self._apply_correction(J, rec, ())
+            return
+        # J (n, 6): the state errors caused by the jump's parameters (s, c), tau after its onset
+        #   s (attitude error rate, A):  dtheta = tau s,  db_g = -s,  dv = T s tau^2 / 2,  dp = T s tau^3 / 6
+        #   c (velocity error rate, W):  dv = tau c,  dp = tau^2 / 2 c,  db_a = -R^T c
+        # (T = -R [f]x, as in landsim.nav.recovery.signature)
+        J = np.zeros((self._n, 6))
+        T = rec.T
+        J[_TH, 0:3] = tau * self._I3
+        J[_BG, 0:3] = -self._I3
+        J[_V, 0:3] = T * (tau * tau / 2.0)
+        J[_P, 0:3] = T * (tau**3 / 6.0)
+        J[_V, 3:6] = tau * self._I3
+        J[_P, 3:6] = 0.5 * tau * tau * self._I3
+        J[_BA, 3:6] = -rec.R_WA.T
+        self._apply_correction(J, rec, (_BG, _BA))
+
+    def _apply_correction(self, J: np.ndarray, rec: "_Recovery", reopen: tuple) -> None:
+        """x_nom <- x_nom + J params; the ``reopen`` bias blocks restart from their
+        initial uncertainty; P += J (C + diag(params^2)) J^T."""
+        dx = J @ rec.params
+        # the nominal state takes the jump's effect: x_nom <- x_nom + dx
+        q = quat_multiply(self._q.tolist(), quat_exp(dx[_TH]))
+        nq = math.sqrt(sum(v * v for v in q))
+        self._q[:] = [v / nq for v in q]
+        self._R = quat_to_R(self._q.tolist(), normalise=False)
+        self._x[4:16] += dx[3:15]
+        # P: the biases the jump moved lose their old correlations and restart from
+        # their initial uncertainty; every corrected state gains the fit's, with the
+        # jump itself as one more sigma (a fit over a short run can be off by its
+        # size: the next measurements take the rest):  P += J (C + diag(params^2)) J^T
+        P = self.kf.P
+        for blk in reopen:
+            P[blk, :] = 0.0
+            P[:, blk] = 0.0
+            P[blk, blk] = self._P0[blk, blk]
+        P += J @ (rec.cov + np.diag(rec.params**2)) @ J.T
+        self.kf.P = 0.5 * (P + P.T)
 
     def _camera_rotation(self, R_CA):
         """The fix's R_CA (3, 3) for the misalignment model, None without it (R_CA checked, then unused)."""
@@ -1203,10 +1410,9 @@ class NavFilter:
         eul_sig = np.sqrt(np.clip(np.diag(J @ P[_TH, _TH] @ J.T), 0.0, None))
         h = self._head
         rate = self._h_gyro[h] - self._bg if self._h_has_imu[h] else np.zeros(3)
-        if self._misaligned:
-            cov, m, m_sig = P[:15, :15].copy(), self._m.copy(), sig[_M].copy()
-        else:
-            cov, m, m_sig = P, _ZERO3, _ZERO3
+        cov = P[:15, :15].copy() if self._n > 15 else P
+        m, m_sig = (self._m.copy(), sig[_M].copy()) if self._misaligned else (_ZERO3, _ZERO3)
+        bh, bh_sig = (float(self._bh[0]), float(sig[self._B])) if self._baro_state else (0.0, 0.0)
         return NavEstimate(
             t_s=self._t,
             quat_WA=q,
@@ -1231,6 +1437,8 @@ class NavFilter:
             camera_misalignment_C_rad=m,
             camera_misalignment_sigma_C_rad=m_sig,
             cov_full=P,
+            baro_bias_m=bh,
+            baro_bias_sigma_m=bh_sig,
         )
 
     @property

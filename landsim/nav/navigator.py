@@ -33,8 +33,16 @@ wheels) -- and of the initial alignment (truth + a random error drawn from
 the filter's initial covariance).
 
 Faults from the scenario's ``[faults]`` table are injected here: camera
-outage, occluded markers, a wrong vision fix, an IMU bias step; each is an
-event (:class:`~landsim.state.NavEvent`) in :attr:`Navigator.events`.
+outage, occluded markers, a wrong vision fix or a burst of them, gyro and
+accelerometer bias steps, GNSS outage and position jump, barometer drift,
+IMU dropout, a frozen camera; each is an event
+(:class:`~landsim.state.NavEvent`) in :attr:`Navigator.events`. What the
+aircraft does about them is its own: the filter's gate and its recovery by
+bias-jump runs (:mod:`landsim.nav.recovery`); coasting on the last IMU sample
+through a dropout, with the motion it cannot see as process noise; refusing a
+frame whose detections repeat the previous frame's bit for bit (a stale
+image); the barometer's bias as a filter state. Injected wrong fixes are
+counted, and those the filter accepted (:attr:`Navigator.wrong_fixes_accepted`).
 
 Judging the navigation against the truth (per vision fix the truth, the fix
 and the fused estimate; the IMU-only dead-reckoning twin) is not done here
@@ -221,11 +229,13 @@ class Navigator:
         self._misalignment_state = sigma_m > 0.0
         if self._misalignment_state:
             fc = dataclasses.replace(fc, camera_misalignment_sigma_rad=sigma_m)
+        # The barometer's turn-on bias and drift are a filter state (see deliver)
+        fc = dataclasses.replace(fc, baro_bias_sigma_m=cfg.baro.bias_turn_on_sigma_m,
+                                 baro_bias_walk_m_per_sqrt_s=cfg.baro.bias_walk_m_per_sqrt_s)
         self.filter = NavFilter(fc)
         self.queue: DeliveryQueue = DeliveryQueue()
         self.vision_failures = 0  #: frames measured without a pose
         self._failures_in_a_row = 0
-        self.baro_skipped = 0  #: barometer samples not fused (height already known better than its bias)
         self.events: list[NavEvent] = []  #: every event so far, in time order
         #: what the aircraft knows of its camera (landsim.sensing.errors.CameraCalibration; None: the ideal camera)
         self.calibration = calibration
@@ -247,7 +257,17 @@ class Navigator:
         f = scenario.faults
         self._occluded = {int(i) for i in f.occluded_markers.split(",") if i.strip()} if f.occluded_markers else set()
         self._bias_step_done = False
-        self._wrong_fix_done = False
+        self._accel_step_done = False
+        self._wrong_fixes_left = f.wrong_fix_count if f.wrong_fix_time_s >= 0.0 else 0
+        self._last_dets = None  # the raw detections of the last frame measured (a repeated image is refused)
+        self._last_fed = None  # the last IMU sample the filter was given (coasting through a dropout)
+        self._coast_steps = 0
+        self._fault_started: set[str] = set()
+        #: image times of the wrong fixes injected, and how many of them the filter accepted
+        self.wrong_fix_times: list[float] = []
+        self.wrong_fixes_accepted = 0
+        self.repeated_frames = 0  #: frames refused because their image repeated the previous one
+        self._repeated = self._repeating = False
 
     # ------------------------------------------------------------- episode
     def reset(self, truth) -> None:
@@ -309,25 +329,79 @@ class Navigator:
                 self.imu.add_bias_step(gyro_A_radps=np.radians(f.imu_gyro_bias_step_dps) * np.ones(3))
                 self._bias_step_done = True
                 self.events.append(NavEvent(t, "imu_bias_step", f"IMU gyro bias step of {f.imu_gyro_bias_step_dps} deg/s on each axis"))
+            if not self._accel_step_done and f.accel_bias_step_time_s >= 0.0 and t >= f.accel_bias_step_time_s:
+                self.imu.add_bias_step(accel_A_mps2=f.accel_bias_step_mps2 * np.ones(3))
+                self._accel_step_done = True
+                self.events.append(NavEvent(t, "accel_bias_step",
+                                            f"IMU accelerometer bias step of {f.accel_bias_step_mps2} m/s^2 on each axis"))
             if not self.imu.due(t):
                 continue
             n = self._acc_n
             sample = self.imu.sample(t_s=t, rate_A_radps=self._acc_w / n, specific_force_A_mps2=self._acc_f / n)
             self._acc_w, self._acc_f, self._acc_n = np.zeros(3), np.zeros(3), 0
+            if self._fault_active("imu_dropout", t, f.imu_dropout_start_s, f.imu_dropout_length_s,
+                                  "IMU dropout: the filter coasts on the last sample"):
+                sample = self._coast(t)
+            else:
+                self._coast_steps = 0
             self.filter.predict(sample)
+            if self._coast_steps:
+                self._coasting_noise()
+            self._last_fed = sample
             fed.append(sample)
         if fed and not self._ideal_camera:  # the body rate as the aircraft knows it: the last gyro sample less the bias estimate
             self._last_rate_A_radps = fed[-1].gyro_A_radps - self.filter.gyro_bias()
         return fed
 
+    #: coasting through an IMU dropout: the body rate and specific force are taken
+    #: to stay at the last sample's, off by at most these (1-sigma) over the
+    #: dropout (an approach's rates change by a few deg/s over half a second)
+    COAST_RATE_SIGMA_RADPS = math.radians(3.0)
+    COAST_ACCEL_SIGMA_MPS2 = 0.5
+
+    def _coast(self, t: float):
+        """The sample the filter is given in a dropout: the last one it had, at ``t``."""
+        self._coast_steps += 1
+        last = self._last_fed
+        if last is None:
+            raise RuntimeError("an IMU dropout before the first IMU sample: nothing to coast on")
+        return dataclasses.replace(last, t_s=t)
+
+    def _coasting_noise(self) -> None:
+        """Variance for the motion a coasting predict did not see: an unknown constant
+        rate (specific force) error of the COAST sigmas, k steps into the dropout, has
+        grown the error variance to (sigma k dt)^2, i.e. by sigma^2 dt^2 (2k - 1) this step."""
+        k, dt = self._coast_steps, 1.0 / self.imu.rate_hz
+        grow = dt * dt * (2 * k - 1)
+        self.filter.add_process_noise(attitude_rad2=self.COAST_RATE_SIGMA_RADPS**2 * grow,
+                                      velocity_m2ps2=self.COAST_ACCEL_SIGMA_MPS2**2 * grow)
+
+    def _fault_active(self, name: str, t: float, start_s: float, length_s: float, text: str) -> bool:
+        """True while the fault ``name`` of the scenario is on at ``t`` (its first step is an event)."""
+        on = 0.0 <= start_s <= t < start_s + length_s
+        if on and name not in self._fault_started:
+            self._fault_started.add(name)
+            self.events.append(NavEvent(t, name, f"{text} (from {start_s:g} s for {length_s:g} s)"))
+        return on
+
     def on_truth(self, truth) -> None:
         """Poll GNSS and barometer (sensor models of ``truth``): a sample due at or
         before ``truth.t_s`` is taken now and goes into the delivery queue."""
         step = step_index(truth.t_s)
+        f, t = self.scenario.faults, truth.t_s
         if self._gnss_due.poll(step):
-            self.queue.push(self.gnss.sample(t_s=truth.t_s, pos_W_m=truth.pos_W_m, vel_W_mps=truth.vel_W_mps))
+            fix = self.gnss.sample(t_s=t, pos_W_m=truth.pos_W_m, vel_W_mps=truth.vel_W_mps)
+            if self._fault_active("gnss_jump", t, f.gnss_jump_time_s, f.gnss_jump_length_s,
+                                  f"GNSS position jump of {f.gnss_jump_m:g} m across the runway"):
+                fix = dataclasses.replace(fix, pos_W_m=fix.pos_W_m + np.array([0.0, f.gnss_jump_m, 0.0]))
+            if not self._fault_active("gnss_outage", t, f.gnss_outage_start_s, f.gnss_outage_length_s, "GNSS outage"):
+                self.queue.push(fix)
         if self._baro_due.poll(step):
-            self.queue.push(self.baro.sample(t_s=truth.t_s, height_m=-float(truth.pos_W_m[2])))
+            sample = self.baro.sample(t_s=t, height_m=-float(truth.pos_W_m[2]))
+            if self._fault_active("baro_drift", t, f.baro_drift_start_s, math.inf,
+                                  f"barometer drift of {f.baro_drift_mps:g} m/s"):
+                sample = dataclasses.replace(sample, height_m=sample.height_m + f.baro_drift_mps * (t - f.baro_drift_start_s))
+            self.queue.push(sample)
 
     def on_frame(self, frame) -> FrameLook:
         """A camera frame: measure the pose (if in the vision range), queue the fix."""
@@ -337,18 +411,25 @@ class Navigator:
             return FrameLook(measured=False)
         if f.camera_outage_start_s >= 0.0 and f.camera_outage_start_s <= frame.t_s < f.camera_outage_start_s + f.camera_outage_length_s:
             return FrameLook(measured=False)
-        measured, detections, fix = self._measure(frame)
+        frozen = self._fault_active("camera_freeze", frame.t_s, f.camera_freeze_start_s, f.camera_freeze_length_s,
+                                    "frozen camera: the last image again")
+        measured, detections, fix = self._measure(frame, repeat_last=frozen)
+        if measured and fix is None and self._repeated:
+            return FrameLook(measured=False)  # a repeated image: no new measurement (not a vision failure)
         if fix is None:
             self.vision_failures += 1
             self._failures_in_a_row += 1
             return FrameLook(measured=measured, detections=detections)
         self._failures_in_a_row = 0
-        if not self._wrong_fix_done and 0.0 <= f.wrong_fix_time_s <= frame.t_s:
+        wrong = False
+        if self._wrong_fixes_left and f.wrong_fix_time_s <= frame.t_s:
             # rotate the measured attitude by wrong_fix_deg about the body x axis
             fix = _replace_attitude(fix, fix.R_WA @ rot_x(math.radians(f.wrong_fix_deg)))
-            self._wrong_fix_done = True
+            self._wrong_fixes_left -= 1
+            self.wrong_fix_times.append(fix.t_s)
+            wrong = True
             self.events.append(NavEvent(frame.t_s, "wrong_fix", f"wrong vision fix injected ({f.wrong_fix_deg} deg in roll)"))
-        self.queue.push(_Delivered(fix, frame.t_s + sc.sensors.camera_latency_s))  # arrives a latency after it was taken
+        self.queue.push(_Delivered(fix, frame.t_s + sc.sensors.camera_latency_s, wrong))  # arrives a latency after it was taken
         return FrameLook(measured=True, detections=detections, fix=fix)
 
     def deliver(self, t_s: float) -> list[DeliveredFix]:
@@ -363,24 +444,18 @@ class Navigator:
                 if not res.accepted:
                     self.events.append(NavEvent(t_s, "fix_rejected",
                                                 f"vision fix of t = {fix.t_s:.2f} s rejected ({res.reason}, NIS {res.nis:.1f})"))
+                elif item.wrong:
+                    self.wrong_fixes_accepted += 1
+                    self.events.append(NavEvent(t_s, "wrong_fix_accepted",
+                                                f"the wrong vision fix of t = {fix.t_s:.2f} s was accepted (NIS {res.nis:.1f})"))
                 fixes.append(DeliveredFix(fix, res, self.filter.estimate()))
             elif hasattr(item, "vel_W_mps"):  # GNSS
                 self.filter.update_position(item.t_s, item.pos_W_m, item.pos_cov_W_m2)
                 self.filter.update_velocity(item.t_s, item.vel_W_mps, item.vel_cov_W_m2ps2)
             else:
-                # Barometer. Its bias is not a filter state, so the bias variance is
-                # added to the noise -- but fusing every sample would then average a
-                # constant bias away as if it were white noise (20 Hz for 18 s took
-                # the height sigma to 7 cm while the error stayed at the 0.3-0.8 m
-                # bias, and the first vision fixes were gated). So the barometer is
-                # only fused while the height variance exceeds the bias variance: it
-                # holds the height to its bias level, no tighter (before the target
-                # is in view, and in a long camera outage).
-                var_bias = self.config.baro.bias_turn_on_sigma_m**2
-                if self.filter.height_variance_m2() > var_bias:
-                    self.filter.update_height(item.t_s, item.height_m, item.noise_var_m2 + var_bias)
-                else:
-                    self.baro_skipped += 1
+                # Barometer: its bias (turn-on residual and drift) is a filter state, so
+                # every sample is fused with its white noise only.
+                self.filter.update_height(item.t_s, item.height_m, item.noise_var_m2)
         return fixes
 
     @property
@@ -400,6 +475,7 @@ class Navigator:
         the airspeed of the pitot model and the weight on wheels of the gear
         switch (sensor models of ``truth``; one pitot sample per call)."""
         est = self.filter.estimate()
+        self.last_estimate = est  #: the estimate of the last nav_state (for an evaluator)
         return NavState(
             t_s=truth.t_s,
             pos_W_m=est.pos_W_m,
@@ -424,18 +500,36 @@ class Navigator:
         """Sensor model: the landing gear's weight-on-wheels switch (ideal)."""
         return truth.on_ground
 
-    def _measure(self, frame) -> tuple[bool, tuple[MarkerDetection, ...], VisionFix | None]:
-        """(the vision ran, the markers of the pose, the fix) of one frame."""
+    def _measure(self, frame, *, repeat_last: bool = False) -> tuple[bool, tuple[MarkerDetection, ...], VisionFix | None]:
+        """(the vision ran, the markers of the pose, the fix) of one frame.
+
+        ``repeat_last``: the camera delivered its last image again (a frozen
+        camera), i.e. the same detections. A frame whose detections repeat the
+        previous frame's bit for bit is refused (``self._repeated``): a real
+        image never repeats with its noise, so it is a stale frame.
+        """
         from landsim.vision import detect_markers
 
         cfg = self.config
-        if self.vision == "fast":
+        self._repeated = False
+        if repeat_last and self._last_dets is not None:
+            dets = self._last_dets
+        elif self.vision == "fast":
             dets = self._fast.detect(pose=frame.pose, intrinsics=frame.intrinsics, rng=self._rng_vision,
                                      distortion=frame.distortion, rolling_shutter=frame.rolling_shutter)
         else:
             if frame.image is None:
                 return False, (), None
             dets = detect_markers(frame.image, self.target)
+        last, self._last_dets = self._last_dets, dets
+        if dets and last is not None and _same_detections(dets, last):
+            self._repeated = True
+            if not self.repeated_frames or not self._repeating:  # one event per run of repeats
+                self.events.append(NavEvent(frame.t_s, "frame_repeated", "the image repeats the previous one: refused"))
+            self.repeated_frames += 1
+            self._repeating = True
+            return True, (), None
+        self._repeating = False
         if self._occluded:
             dets = [d for d in dets if d.marker_id not in self._occluded]
         return (True, *fix_from_detections(
@@ -539,6 +633,15 @@ def _moved(dets, move) -> list:
 class _Delivered:
     fix: VisionFix
     t_delivered_s: float
+    wrong: bool = False  #: an injected wrong fix (for the count of those the filter accepted)
+
+
+def _same_detections(a, b) -> bool:
+    """True when two frames' detections are the same markers at the same points, bit for bit."""
+    return len(a) == len(b) and all(
+        x.marker_id == y.marker_id and np.array_equal(x.uv_px, y.uv_px) and np.array_equal(x.uv_ellipse_px, y.uv_ellipse_px)
+        for x, y in zip(a, b)
+    )
 
 
 def _replace_attitude(fix: VisionFix, R_WA: np.ndarray) -> VisionFix:
