@@ -328,7 +328,7 @@ class Simulation:
         from landsim.sensing.camera_rig import Pointing
 
         R_WA, pos_W_m = self.navigator.pointing_estimate()
-        return Pointing(R_WA=R_WA, pos_W_m=pos_W_m)
+        return Pointing(R_WA=R_WA, pos_W_m=pos_W_m, aim_offset_W_m=self.navigator.aim_offset_W_m)
 
     def _take_frame(self, truth: TruthState):
         """A camera frame: always steps gimbal and zoom (pointed from :meth:`_pointing`,

@@ -113,14 +113,15 @@ def test_resolve_profile_rejects_unknown_parameters():
 def test_ideal_profile_flies_todays_episodes_bit_for_bit():
     """The control log of two fast-mode estimate episodes hashes as it did
     before the profiles existed (f88610f: nominal/0 5626b79beb4443f6,
-    crosswind/1 2aa7a660d05962b7), but for the one change since that moves
+    crosswind/1 2aa7a660d05962b7), but for the changes since that move
     them on purpose: the barometer's bias became a filter state (every
-    sample fused). A change that moves these on purpose must say so and
-    update the hashes."""
+    sample fused), and the gimbal adds the image's correction of the
+    estimate to its aim point (Navigator.aim_offset_W_m). A change that
+    moves these on purpose must say so and update the hashes."""
     from landsim.controllers import load_controller
     from landsim.sim import Simulation
 
-    expected = {("nominal", 0): "40e7f0290adba092", ("crosswind", 1): "921b3dbc07b1f2d2"}
+    expected = {("nominal", 0): "0780145229d332ab", ("crosswind", 1): "007324134b4add5a"}
     for (name, seed), digest in expected.items():
         sim = Simulation(load_scenario(name), seed=seed, navigation="estimate", camera="frames")
         sim.reset()

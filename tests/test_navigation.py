@@ -223,7 +223,7 @@ def test_occluded_markers_and_an_imu_bias_step(tmp_path):
     assert np.all(np.abs(err_dps[(t >= 19.0) & (t < 20.0)]) < 0.02)
     # ... the step is 0.3 deg/s on each axis (measured error 0.297-0.304 until the recovery) ...
     (rec,) = [u for u in steps_updates(steps) if u.reason == "recovery"]
-    assert 20.2 < rec.t_delivered_s < 20.6  # a run of 6 rejected fixes, then the bias jump fitted
+    assert 20.2 < rec.t_delivered_s < 20.6  # a run of 5 rejected fixes over 0.25 s, then the bias jump fitted
     assert np.all(np.abs(err_dps[(t > step_event.t_s) & (t < rec.t_delivered_s)]) > 0.25)
     # ... and 0.5 s after the recovery the estimate has followed it, to 10 % of the step on every axis,
     # until the touchdown (measured: within 0.015 deg/s from the recovery on)

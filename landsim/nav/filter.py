@@ -373,9 +373,11 @@ class FilterConfig:
     max_delay_s: float = 0.5  #: oldest measurement (relative to the filter time) that can still be fused
     max_imu_gap_s: float = 0.1  #: a predict step longer than this raises ValueError
     gate_recovery: bool = True  #: see "Gate recovery"; False: a closed gate stays closed
-    recovery_run_min: int = 6  #: rejected measurements a run needs before it can reopen the gate
+    recovery_run_min: int = 5  #: rejected measurements a run needs before it can reopen the gate
     recovery_min_span_s: float = 0.25  #: ... and the time from its first to its newest
-    recovery_window_s: float = 1.5  #: rejected measurements older than this before the newest leave the run
+    recovery_window_s: float = 1.5  #: rejected measurements older than this before the newest leave the run ...
+    #: ... unless fewer than recovery_run_min are left: then those of this long before the newest stay
+    recovery_sparse_window_s: float = 5.0
     #: a vision run (attitude, pose) that is no bias jump but agrees with itself about one
     #: offset for this long overrules the filter (landsim.nav.recovery.fit_step)
     recovery_step_s: float = 1.0
@@ -450,6 +452,9 @@ class FilterConfig:
         if not (isinstance(self.recovery_step_s, (int, float)) and not isinstance(self.recovery_step_s, bool)
                 and 0.0 < self.recovery_step_s < self.recovery_window_s):
             raise ValueError(f"recovery_step_s must be a number in (0, recovery_window_s), got {self.recovery_step_s!r}")
+        if not (isinstance(self.recovery_sparse_window_s, (int, float)) and not isinstance(self.recovery_sparse_window_s, bool)
+                and self.recovery_sparse_window_s >= self.recovery_window_s):
+            raise ValueError(f"recovery_sparse_window_s must be a number >= recovery_window_s, got {self.recovery_sparse_window_s!r}")
         for f in ("recovery_window_s", "max_gyro_bias_jump_radps", "max_accel_bias_jump_mps2"):
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0.0:
@@ -1212,7 +1217,11 @@ class NavFilter:
         cfg = self.config
         run = self._runs[kind]
         run.append((t_s, y.copy(), S.copy()))
-        while run and run[0][0] < t_s - cfg.recovery_window_s:
+        # the rejections of the last recovery_window_s -- or, when they come sparser (a
+        # target seen now and then, by a gimbal pointed from a drifted estimate), the last
+        # recovery_run_min of them, back to recovery_sparse_window_s
+        while run and run[0][0] < t_s - cfg.recovery_window_s and (
+                len(run) > cfg.recovery_run_min or run[0][0] < t_s - cfg.recovery_sparse_window_s):
             run.pop(0)
         if len(run) < cfg.recovery_run_min or t_s - run[0][0] < cfg.recovery_min_span_s:
             return None

@@ -267,6 +267,9 @@ class Navigator:
         self.wrong_fix_times: list[float] = []
         self.wrong_fixes_accepted = 0
         self.repeated_frames = 0  #: frames refused because their image repeated the previous one
+        #: (3,) m in W: what the gimbal adds to its aim point, from where the image last showed the
+        #: target against the estimate (see _track); zero until the first pose
+        self.aim_offset_W_m = np.zeros(3)
         self._repeated = self._repeating = False
 
     # ------------------------------------------------------------- episode
@@ -421,6 +424,7 @@ class Navigator:
             self._failures_in_a_row += 1
             return FrameLook(measured=measured, detections=detections)
         self._failures_in_a_row = 0
+        self._track(frame, detections)
         wrong = False
         if self._wrong_fixes_left and f.wrong_fix_time_s <= frame.t_s:
             # rotate the measured attitude by wrong_fix_deg about the body x axis
@@ -457,6 +461,34 @@ class Navigator:
                 # every sample is fused with its white noise only.
                 self.filter.update_height(item.t_s, item.height_m, item.noise_var_m2)
         return fixes
+
+    def _track(self, frame, detections) -> None:
+        """Where the image shows the target, for the gimbal (:attr:`aim_offset_W_m`).
+
+        The gimbal is pointed from the filter's estimate; when the estimate has
+        drifted (a fault before the target was in view, a long outage) it points
+        off the target, and the target can leave the frame for good. Gimbals
+        that carry a camera track in the image instead: here the markers of a
+        measured pose, where they appear in the image (their mean direction in
+        the camera, through the gimbal's encoder angles, in the estimate's body
+        axes), give the point the estimate would have to aim at to see them on
+        that line of sight; the offset of that point from the markers' surveyed
+        centre is what the gimbal adds to its aim point until the next pose.
+        Only what the aircraft measures: image points, encoders, the estimate
+        and the survey. With a consistent estimate it is noise-sized (mm).
+        """
+        if not detections:
+            return
+        K = frame.intrinsics
+        uv = np.mean([d.uv_px for d in detections], axis=0)
+        d_C = np.array([(uv[0] - K.cx_px) / K.fx_px, (uv[1] - K.cy_px) / K.fy_px, 1.0])
+        d_C /= np.linalg.norm(d_C)
+        R_CA = self.gimbal.R_CA_from_angles(frame.pan_encoder_rad, frame.tilt_encoder_rad)
+        R_WA, p_W = self.filter.pose()
+        p_cam = p_W + R_WA @ self.gimbal.mount_A_m
+        c_W = np.mean([self.target.marker(d.marker_id).centre_W_m for d in detections], axis=0)
+        seen_W = p_cam + (R_WA @ (R_CA.T @ d_C)) * float(np.linalg.norm(c_W - p_cam))
+        self.aim_offset_W_m = seen_W - c_W
 
     @property
     def target_lost(self) -> bool:

@@ -21,7 +21,10 @@ gimbal keeps slewing to the estimate-predicted direction -- by at most
 :attr:`CameraRigConfig.search_zoom_out` from the focal length that frames
 the target (wider still, its markers would be too small to read), so a
 pointing error of up to about the half-width of that wider view is found
-again; the target seen, the zoom closes in again.
+again; the target seen, the zoom closes in again. The pointing may carry an
+aim offset (:attr:`Pointing.aim_offset_W_m`): the navigator's correction of
+a drifted estimate from where the image last showed the target, added to
+the target's centre as the aim point (image tracking).
 
 Camera errors: with an episode's :class:`~landsim.sensing.errors.CameraTruth`
 (:meth:`CameraRig.restart`; None is the ideal camera) the true camera sits
@@ -117,6 +120,9 @@ class Pointing:
 
     R_WA: np.ndarray  #: (3, 3) attitude, p_W = R_WA p_A
     pos_W_m: np.ndarray  #: (3,) CG position in W, m
+    #: (3,) m in W, added to the target's centre to make the aim point: the image's
+    #: correction of a drifted estimate (landsim.nav.navigator.Navigator.aim_offset_W_m); None = 0
+    aim_offset_W_m: np.ndarray | None = None
 
     @staticmethod
     def of(state) -> "Pointing":
@@ -232,15 +238,18 @@ class CameraRig:
         self._last_t = truth.t_s
         R_WA = euler_to_R(truth.yaw_rad, truth.pitch_rad, truth.roll_rad)
         aim = pointing if pointing is not None else Pointing(R_WA=R_WA, pos_W_m=truth.pos_W_m)
-        self.gimbal.step(R_WA=aim.R_WA, p_W_aircraft_m=aim.pos_W_m, p_W_point_m=self.target.centre_W_m, dt_s=dt)
+        offset = None if pointing is None else aim.aim_offset_W_m
+        centre = self.target.centre_W_m if offset is None else self.target.centre_W_m + offset
+        outline = self.target.outline_W_m if offset is None else self.target.outline_W_m + offset
+        self.gimbal.step(R_WA=aim.R_WA, p_W_aircraft_m=aim.pos_W_m, p_W_point_m=centre, dt_s=dt)
         pose = self.gimbal.camera_pose(R_WA=R_WA, p_W_aircraft_m=truth.pos_W_m)  # the true pose: rendered
         pose_aim = pose if pointing is None else self.gimbal.camera_pose(R_WA=aim.R_WA, p_W_aircraft_m=aim.pos_W_m)
-        if search or not self._target_predicted_in_view(pose_aim):
-            framing = self.zoom.desired_focal_mm(outline_W_m=self.target.outline_W_m, pose=pose_aim)
+        if search or not self._target_predicted_in_view(pose_aim, centre):
+            framing = self.zoom.desired_focal_mm(outline_W_m=outline, pose=pose_aim)
             goal = max(framing / self.config.search_zoom_out, self.config.lens.focal_min_mm)
             focal_mm = self.zoom.step_to(goal, dt_s=dt)
         else:
-            focal_mm = self.zoom.step(outline_W_m=self.target.outline_W_m, pose=pose_aim, dt_s=dt)
+            focal_mm = self.zoom.step(outline_W_m=outline, pose=pose_aim, dt_s=dt)
         err = self.errors
         distortion = None
         if err is None:
@@ -312,11 +321,13 @@ class CameraRig:
         vel_W = truth.vel_W_mps + R_WA @ np.cross(truth.rate_A_radps, self.config.gimbal.mount_A_m)
         return rate_C, pose.R_CW @ vel_W
 
-    def _target_predicted_in_view(self, pose: cam.CameraPose) -> bool:
-        """The target centre, seen from ``pose`` with the current focal length, is on
-        the sensor (the pinhole projection of :func:`landsim.sensing.camera.project_points`
-        with :meth:`Intrinsics.from_focal_length`'s principal point, in scalars: every frame)."""
-        x, y, z = ((self.target.centre_W_m - pose.p_W_m) @ pose.R_WC).tolist()  # p_C = R_CW (p_W - p_cam)
+    def _target_predicted_in_view(self, pose: cam.CameraPose, centre_W_m: np.ndarray | None = None) -> bool:
+        """The target centre (``centre_W_m``, default the target's), seen from ``pose`` with
+        the current focal length, is on the sensor (the pinhole projection of
+        :func:`landsim.sensing.camera.project_points` with
+        :meth:`Intrinsics.from_focal_length`'s principal point, in scalars: every frame)."""
+        c = self.target.centre_W_m if centre_W_m is None else centre_W_m
+        x, y, z = ((c - pose.p_W_m) @ pose.R_WC).tolist()  # p_C = R_CW (p_W - p_cam)
         if not z > 0.0:
             return False  # behind the camera
         f_px = self.sensor.focal_px(self.zoom.focal_mm)
